@@ -33,8 +33,9 @@ Every function is batched over leading axes (``theta`` ``(..., 3)``, matrices
 ``(..., 3, 3)``) and takes one compiled call for a single pose. Compiled code calls
 the kernels :func:`dynamics_kernel`, :func:`forward_dynamics_kernel`,
 :func:`inverse_dynamics_kernel` and :func:`terms_kernel` (arrays in and out) or the
-scalar core :func:`terms_tuple` directly with the robot's ``packed`` vector;
-they return a status code (``ST_*`` of this module, 0 = ok) and never allocate.
+scalar core :func:`terms_tuple` (:func:`terms_inline` on hot paths) directly with the
+robot's ``packed`` vector; they return a status code (``ST_*`` of this module,
+0 = ok) and never allocate.
 :func:`raise_status` turns a status into the error that names the pose.
 """
 
@@ -70,6 +71,7 @@ __all__ = [
     "potential_energy",
     "raise_status",
     "solve_spd3",
+    "terms_inline",
     "terms_kernel",
     "terms_tuple",
 ]
@@ -128,9 +130,12 @@ WS_JX, WS_JAC, WS_P, WS_JQ, WS_A = 0, 3, 6, 7, 8
 WS_ROWS = 9
 
 
-@njit(cache=True, error_model="numpy", fastmath=_FM)
-def terms_tuple(prm, t0, t1, t2, w0, w1, w2, want_h):
-    """The model terms of one pose as scalars, for compiled callers.
+@njit(cache=True, error_model="numpy", fastmath=_FM, inline="always")
+def terms_inline(prm, t0, t1, t2, w0, w1, w2, want_h):
+    """The model terms of one pose as scalars, inlined into compiled callers.
+
+    For the per-step hot paths (the plant's model evaluation, the control laws);
+    elsewhere call :func:`terms_tuple`, the same function compiled once.
 
     Parameters
     ----------
@@ -158,8 +163,10 @@ def terms_tuple(prm, t0, t1, t2, w0, w1, w2, want_h):
     (s_1 x s_2, s_2 x s_0, s_0 x s_1) / det, so column i of J is
     Jq_i (s_(i+1) x s_(i+2)) / det. Everything stays in scalars: array views passed
     between compiled functions cost reference counting, which made the plant's model
-    evaluation 4x slower. (Not inlined at numba level: that multiplied the compile
-    time by five for no measurable gain.)
+    evaluation 4x slower. Inlining saves the call and the return of the 13-tuple,
+    about 20 ns of a 150 ns evaluation (the plant evaluates 8 per control period);
+    inlined at every call site it multiplied the cold compile time by five, hence
+    the two entry points.
     """
     z3 = (0.0, 0.0, 0.0)
     z6 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
@@ -247,6 +254,13 @@ def terms_tuple(prm, t0, t1, t2, w0, w1, w2, want_h):
         h = (h0, h1, h2)
     return (ST_OK, (x, y, z), s0, s1, s2, (q0, q1, q2), j0, j1, j2,
             (m00, m11, m22, m01, m02, m12), g, h, a)
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FM)
+def terms_tuple(prm, t0, t1, t2, w0, w1, w2, want_h):
+    """:func:`terms_inline` compiled once (a call, not a copy): same arguments and
+    returns."""
+    return terms_inline(prm, t0, t1, t2, w0, w1, w2, want_h)
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FM, inline="always")

@@ -22,17 +22,20 @@ Commands are not clipped here (the drive limits them and reports it); the
 controller knows the drive's limit ``u_max`` only for its anti-windup: integrators
 stop while the command exceeds it in the direction the error pushes (conditional
 integration).
+
+The kernel allocates nothing and evaluates the model at most once per call (the
+scalar core :func:`~deltarobot.dynamics.terms_inline`): it runs every control step of
+a compiled closed loop.
 """
 
 from __future__ import annotations
 
 import math
 
-import numpy as np
 from numba import njit
 
 from ..actuators import friction_joint
-from ..dynamics import dynamics_kernel
+from ..dynamics import ST_OK, terms_inline
 
 __all__ = ["KIND_CT", "KIND_LYAPUNOV", "KIND_PDG", "KIND_PID", "law_kernel"]
 
@@ -45,99 +48,86 @@ CP_SIZE = 14
 CS_SIZE = 7
 
 
-@njit(cache=True, error_model="numpy")
-def _ahead(w, lead, out):
-    """Row `lead` (fractional) of the window w (rows, 3), linearly interpolated;
-    the last row beyond the window."""
+@njit(cache=True, error_model="numpy", inline="always")
+def _ahead(w, lead):
+    """Row `lead` (fractional) of the window w (rows, 3), linearly interpolated, as a
+    3-tuple; the last row beyond the window."""
     i0 = int(math.floor(lead))
-    if i0 >= w.shape[0] - 1:
-        for i in range(3):
-            out[i] = w[w.shape[0] - 1, i]
-        return
+    last = w.shape[0] - 1
+    if i0 >= last:
+        return w[last, 0], w[last, 1], w[last, 2]
     f = lead - i0
-    for i in range(3):
-        out[i] = (1.0 - f) * w[i0, i] + f * w[i0 + 1, i]
+    g = 1.0 - f
+    return (g * w[i0, 0] + f * w[i0 + 1, 0], g * w[i0, 1] + f * w[i0 + 1, 1],
+            g * w[i0, 2] + f * w[i0 + 1, 2])
 
 
 @njit(cache=True, error_model="numpy")
 def law_kernel(kind, rprm, cp, cs, theta, thetadot, qw, qdw, qddw, out):
     """Command (3,) into `out` for controller `kind` from the reference windows
     qw, qdw, qddw (rows, 3); returns 0, or a dynamics status code (ST_*) if the
-    model cannot be evaluated."""
+    model cannot be evaluated (then `out` is not written)."""
     alpha = cp[9]
     umax = cp[10]
     ts = cp[11]
     ff = cp[12]
     lead = cp[13]
-    qr = qw[0]
-    qdr = qdw[0]
-    e = np.empty(3)
-    ed = np.empty(3)
+    # filtered error rate, kept in cs[3:6]
+    first = cs[6] == 0.0 or alpha >= 1.0
     for i in range(3):
-        e[i] = qr[i] - theta[i]
-        r = qdr[i] - thetadot[i]
-        if cs[6] == 0.0 or alpha >= 1.0:
-            ed[i] = r
-        else:
-            ed[i] = cs[3 + i] + alpha * (r - cs[3 + i])
-        cs[3 + i] = ed[i]
+        r = qdw[0, i] - thetadot[i]
+        cs[3 + i] = r if first else cs[3 + i] + alpha * (r - cs[3 + i])
     cs[6] = 1.0
-
-    m = np.empty((3, 3))
-    h = np.empty(3)
-    g = np.empty(3)
-    base = np.zeros(3)  # model-based part of the command
-    pd = np.empty(3)  # feedback part, before integral
-    st = 0
-    if kind == KIND_PID:
-        if ff != 0.0:
-            st = dynamics_kernel(rprm, theta, thetadot, m, h, g)
-            for i in range(3):
-                base[i] = g[i]
-        for i in range(3):
-            pd[i] = cp[i] * e[i] + cp[6 + i] * ed[i]
-    elif kind == KIND_PDG:
-        st = dynamics_kernel(rprm, theta, thetadot, m, h, g)
-        for i in range(3):
-            base[i] = g[i]
-            pd[i] = cp[i] * e[i] + cp[6 + i] * ed[i]
-    elif kind == KIND_LYAPUNOV:
-        # u_d = M(q_d) qdd_d + V(q_d, qd_d) qd_d + G(q_d) + tau_f(qd_d), on the reference
-        qa = np.empty(3)
-        qda = np.empty(3)
-        qdda = np.empty(3)
-        _ahead(qw, lead, qa)
-        _ahead(qdw, lead, qda)
-        _ahead(qddw, lead, qdda)
-        st = dynamics_kernel(rprm, qa, qda, m, h, g)
-        for i in range(3):
-            base[i] = (m[i, 0] * qdda[0] + m[i, 1] * qdda[1] + m[i, 2] * qdda[2]
-                       + h[i] + g[i] + friction_joint(rprm, qda[i]))
-            pd[i] = cp[i] * e[i] + cp[6 + i] * ed[i]
-    else:  # KIND_CT: tau = M(theta) (qdd_d + u) + h + G + tau_f(qd_d), u in 1/s^2
-        qda = np.empty(3)
-        qdda = np.empty(3)
-        _ahead(qdw, lead, qda)
-        _ahead(qddw, lead, qdda)
-        st = dynamics_kernel(rprm, theta, thetadot, m, h, g)
-        v = np.empty(3)
-        for i in range(3):
-            v[i] = qdda[i] + cp[i] * e[i] + cp[6 + i] * ed[i] + cs[i]
-        for i in range(3):
-            out[i] = (m[i, 0] * v[0] + m[i, 1] * v[1] + m[i, 2] * v[2] + h[i] + g[i]
-                      + friction_joint(rprm, qda[i]))
-        if st != 0:
+    e0 = qw[0, 0] - theta[0]
+    e1 = qw[0, 1] - theta[1]
+    e2 = qw[0, 2] - theta[2]
+    # PD plus integral: a torque (PID, PD+G, Lyapunov) or an acceleration (CT)
+    f0 = cp[0] * e0 + cp[6] * cs[3] + cs[0]
+    f1 = cp[1] * e1 + cp[7] * cs[4] + cs[1]
+    f2 = cp[2] * e2 + cp[8] * cs[5] + cs[2]
+    if kind == KIND_PID and ff == 0.0:
+        u0, u1, u2 = f0, f1, f2
+    else:
+        if kind == KIND_LYAPUNOV:  # the model on the reference (u_d)
+            q0, q1, q2 = _ahead(qw, lead)
+            w0, w1, w2 = _ahead(qdw, lead)
+        else:
+            q0, q1, q2 = theta[0], theta[1], theta[2]
+            w0, w1, w2 = thetadot[0], thetadot[1], thetadot[2]
+        want_h = kind == KIND_CT or kind == KIND_LYAPUNOV
+        st, p, s0, s1, s2, q, j0, j1, j2, mm, g, h, a = terms_inline(
+            rprm, q0, q1, q2, w0, w1, w2, want_h)
+        if st != ST_OK:
             return st
-        for i in range(3):
-            # integrate unless saturated in the direction the error pushes
-            if not (abs(out[i]) >= umax and out[i] * e[i] > 0.0):
-                cs[i] += cp[3 + i] * e[i] * ts
-        return 0
-    if st != 0:
-        return st
-    for i in range(3):
-        u = base[i] + pd[i] + cs[i]
-        out[i] = u
-        if not (abs(u) >= umax and u * e[i] > 0.0):
-            cs[i] += cp[3 + i] * e[i] * ts
+        if not want_h:  # PID with gravity feed-forward, PD plus gravity (3.19)
+            u0, u1, u2 = g[0] + f0, g[1] + f1, g[2] + f2
+        else:
+            m00, m11, m22, m01, m02, m12 = mm
+            vd0, vd1, vd2 = _ahead(qdw, lead)
+            v0, v1, v2 = _ahead(qddw, lead)
+            if kind == KIND_CT:
+                # tau = M(theta) (qdd_d + u) + h + G + tau_f(qd_d), u in 1/s^2
+                v0 += f0
+                v1 += f1
+                v2 += f2
+                x0 = x1 = x2 = 0.0
+            else:
+                # u_d = M(q_d) qdd_d + V(q_d, qd_d) qd_d + G(q_d) + tau_f(qd_d), plus PD
+                x0, x1, x2 = f0, f1, f2
+            u0 = (m00 * v0 + m01 * v1 + m02 * v2 + h[0] + g[0]
+                  + friction_joint(rprm, vd0) + x0)
+            u1 = (m01 * v0 + m11 * v1 + m12 * v2 + h[1] + g[1]
+                  + friction_joint(rprm, vd1) + x1)
+            u2 = (m02 * v0 + m12 * v1 + m22 * v2 + h[2] + g[2]
+                  + friction_joint(rprm, vd2) + x2)
+    out[0] = u0
+    out[1] = u1
+    out[2] = u2
+    # integrate unless saturated in the direction the error pushes
+    if not (abs(u0) >= umax and u0 * e0 > 0.0):
+        cs[0] += cp[3] * e0 * ts
+    if not (abs(u1) >= umax and u1 * e1 > 0.0):
+        cs[1] += cp[4] * e1 * ts
+    if not (abs(u2) >= umax and u2 * e2 > 0.0):
+        cs[2] += cp[5] * e2 * ts
     return 0

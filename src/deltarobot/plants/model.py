@@ -56,6 +56,7 @@ from ..dynamics import (
     InputError,
     raise_status,
     solve_spd3_tuple,
+    terms_inline,
     terms_tuple,
 )
 from ..errors import DeltaError, SingularPoseError, UnreachableError
@@ -137,7 +138,7 @@ def _rhs(prm, voltage, src, so, u, fext, w, ko, flags):
     w0 = src[so + 1, 0]
     w1 = src[so + 1, 1]
     w2 = src[so + 1, 2]
-    st, p, s0, s1, s2, q, j0, j1, j2, mm, g, h, a = terms_tuple(
+    st, p, s0, s1, s2, q, j0, j1, j2, mm, g, h, a = terms_inline(
         prm, src[so, 0], src[so, 1], src[so, 2], w0, w1, w2, True)
     if st != ST_OK:
         return st
