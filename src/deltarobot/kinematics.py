@@ -270,33 +270,49 @@ def bias_kernel(prm, theta, thetadot, p, jx, jq, jac, out):
 
     From d/dt (Jx pdot = Jq thetadot): Jx pddot = Jq thetaddot + c with
     c_i = s_i . b'_i thetadot_i^2 - |pdot - b_i thetadot_i|^2, where b_i = dB_i/dtheta_i
-    and b'_i = d b_i / dtheta_i. So Jdot thetadot = Jx^-1 c.
+    and b'_i = d b_i / dtheta_i. So Jdot thetadot = Jx^-1 c (NaN where det Jx = 0).
+    No allocation.
     """
     la = prm[P_LA]
-    pd = np.empty(3)
-    for r in range(3):
-        pd[r] = jac[r, 0] * thetadot[0] + jac[r, 1] * thetadot[1] + jac[r, 2] * thetadot[2]
-    c = np.empty(3)
-    for i in range(3):
-        cp = COS_PHI[i]
-        sp = SIN_PHI[i]
-        ct = math.cos(theta[i])
-        st = math.sin(theta[i])
-        w = thetadot[i]
-        # b = la(-st u - ct z), b' = la(-ct u + st z)
-        bx = -la * st * cp
-        by = -la * st * sp
-        bz = -la * ct
-        sdotbp = la * (-ct * (jx[i, 0] * cp + jx[i, 1] * sp) + st * jx[i, 2])
-        dx = pd[0] - bx * w
-        dy = pd[1] - by * w
-        dz = pd[2] - bz * w
-        c[i] = sdotbp * w * w - (dx * dx + dy * dy + dz * dz)
-    ones = np.ones(3)
-    jxi = np.empty((3, 3))
-    _inv3_scaled_cols(jx, ones, jxi)
-    for r in range(3):
-        out[r] = jxi[r, 0] * c[0] + jxi[r, 1] * c[1] + jxi[r, 2] * c[2]
+    w0 = thetadot[0]
+    w1 = thetadot[1]
+    w2 = thetadot[2]
+    pdx = jac[0, 0] * w0 + jac[0, 1] * w1 + jac[0, 2] * w2
+    pdy = jac[1, 0] * w0 + jac[1, 1] * w1 + jac[1, 2] * w2
+    pdz = jac[2, 0] * w0 + jac[2, 1] * w1 + jac[2, 2] * w2
+    c0 = _bias_c(la, 0, theta[0], w0, jx, pdx, pdy, pdz)
+    c1 = _bias_c(la, 1, theta[1], w1, jx, pdx, pdy, pdz)
+    c2 = _bias_c(la, 2, theta[2], w2, jx, pdx, pdy, pdz)
+    # Jx^-1 c: the columns of Jx^-1 are (s1 x s2, s2 x s0, s0 x s1) / det (rows s_i)
+    k0x = jx[1, 1] * jx[2, 2] - jx[1, 2] * jx[2, 1]
+    k0y = jx[1, 2] * jx[2, 0] - jx[1, 0] * jx[2, 2]
+    k0z = jx[1, 0] * jx[2, 1] - jx[1, 1] * jx[2, 0]
+    k1x = jx[2, 1] * jx[0, 2] - jx[2, 2] * jx[0, 1]
+    k1y = jx[2, 2] * jx[0, 0] - jx[2, 0] * jx[0, 2]
+    k1z = jx[2, 0] * jx[0, 1] - jx[2, 1] * jx[0, 0]
+    k2x = jx[0, 1] * jx[1, 2] - jx[0, 2] * jx[1, 1]
+    k2y = jx[0, 2] * jx[1, 0] - jx[0, 0] * jx[1, 2]
+    k2z = jx[0, 0] * jx[1, 1] - jx[0, 1] * jx[1, 0]
+    det = jx[0, 0] * k0x + jx[0, 1] * k0y + jx[0, 2] * k0z
+    inv = math.nan if det == 0.0 else 1.0 / det
+    out[0] = (k0x * c0 + k1x * c1 + k2x * c2) * inv
+    out[1] = (k0y * c0 + k1y * c1 + k2y * c2) * inv
+    out[2] = (k0z * c0 + k1z * c1 + k2z * c2) * inv
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FM, inline="always")
+def _bias_c(la, i, t, w, jx, pdx, pdy, pdz):
+    """c_i = s_i . b'_i w^2 - |pdot - b_i w|^2 of arm i (bias_kernel)."""
+    cp = COS_PHI[i]
+    sp = SIN_PHI[i]
+    ct = math.cos(t)
+    st = math.sin(t)
+    # b = la(-st u - ct z), b' = la(-ct u + st z)
+    sdotbp = la * (-ct * (jx[i, 0] * cp + jx[i, 1] * sp) + st * jx[i, 2])
+    dx = pdx + la * st * cp * w
+    dy = pdy + la * st * sp * w
+    dz = pdz + la * ct * w
+    return sdotbp * w * w - (dx * dx + dy * dy + dz * dz)
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FM)
