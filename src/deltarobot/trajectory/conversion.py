@@ -1,17 +1,19 @@
 """Cartesian trajectories in joint space: inverse kinematics and its derivatives.
 
 For the platform centre p(t) with derivatives pd, pdd, pddd (MODEL.md, velocity
-kinematics): theta = IK(p); thetadot = J^-1 pd with J^-1 = Jq^-1 Jx;
-thetaddot = J^-1 (pdd - Jdot thetadot), Jdot thetadot from the analytic bias kernel.
-The jerk comes from the third time derivative of each arm's loop closure
-|s_i|^2 = lb^2 (s_i = C_i - B_i, b_i = dB_i/dtheta_i, b'_i = db_i/dtheta_i, and
-b''_i = -b_i):
+kinematics): theta = IK(p), and the joint derivatives arm by arm from the time
+derivatives of each arm's loop closure |s_i|^2 = lb^2 (s_i = C_i - B_i,
+b_i = dB_i/dtheta_i, b'_i = db_i/dtheta_i, b''_i = -b_i; w, alpha, j: joint speed,
+acceleration and jerk of arm i)::
 
-    s_i . s_i''' + 3 s_i' . s_i'' = 0,  with  s_i' = pd - b_i w_i,
-    s_i'' = pdd - b_i alpha_i - b'_i w_i^2,
-    s_i''' = pddd - b_i j_i - 3 b'_i w_i alpha_i + b_i w_i^3,
+    s_i . s_i' = 0,                     s_i' = pd - b_i w_i
+    s_i . s_i'' + |s_i'|^2 = 0,         s_i'' = pdd - b_i alpha_i - b'_i w_i^2
+    s_i . s_i''' + 3 s_i' . s_i'' = 0,  s_i''' = pddd - b_i j_i - 3 b'_i w_i alpha_i
+                                                 + b_i w_i^3
 
-solved for j_i (w, alpha, j: joint speed, acceleration, jerk of arm i).
+each solved for its one unknown, whose coefficient is Jq_i = s_i . b_i. This is
+thetadot = Jq^-1 Jx pd and thetaddot = J^-1 (pdd - Jdot thetadot) without forming J:
+only Jq must be invertible (no arm stretched or folded along its rod), not Jx.
 """
 
 from __future__ import annotations
@@ -26,8 +28,8 @@ from .. import kinematics
 from ..errors import SingularPoseError, UnreachableError
 
 # the compiled kernels, so that one sample is one compiled call
-from ..kinematics import COS_PHI, SIN_PHI, bias_kernel, ik_kernel, jacobian_kernel
-from ..robot import P_CONE, P_LA, DeltaRobot
+from ..kinematics import COS_PHI, SIN_PHI, ik_kernel
+from ..robot import P_CONE, P_E, P_F, P_LA, DeltaRobot
 from .base import Trajectory, TrajectoryError
 from .cartesian import PathTrajectory, _compose_one
 from .piecewise import PiecewisePolynomial, pp_eval_one
@@ -36,38 +38,42 @@ __all__ = ["JointFromCartesian", "joint_derivatives"]
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _derivs_one(prm, th, p, pd, pdd, pddd, n, out, jx, jq, jac, w, jdw):
-    """Joint speed, acceleration and jerk of one sample into out[:, n, :] (module
-    docstring); False where a result is not finite (a singular pose)."""
+def _derivs_one(prm, th, cart, n, out):
+    """Joint speed, acceleration and jerk of sample n (theta th (3,), cart (4, N, 3))
+    into out[:, n, :], arm by arm (module docstring); False where a result is not
+    finite (Jq singular: an arm stretched or folded along its rod)."""
     la = prm[P_LA]
-    jacobian_kernel(prm, th, p, jx, jq, jac)
-    for i in range(3):  # thetadot = Jq^-1 Jx pd = J^-1 pd
-        w[i] = (jx[i, 0] * pd[0] + jx[i, 1] * pd[1] + jx[i, 2] * pd[2]) / jq[i]
-    bias_kernel(prm, th, w, p, jx, jq, jac, jdw)
-    r0 = pdd[0] - jdw[0]
-    r1 = pdd[1] - jdw[1]
-    r2 = pdd[2] - jdw[2]
+    fe = prm[P_F] - prm[P_E]
+    px, py, pz = cart[0, n, 0], cart[0, n, 1], cart[0, n, 2]
+    vx, vy, vz = cart[1, n, 0], cart[1, n, 1], cart[1, n, 2]
+    ax, ay, az = cart[2, n, 0], cart[2, n, 1], cart[2, n, 2]
+    jx_, jy_, jz_ = cart[3, n, 0], cart[3, n, 1], cart[3, n, 2]
     ok = True
     for i in range(3):
-        alpha = (jx[i, 0] * r0 + jx[i, 1] * r1 + jx[i, 2] * r2) / jq[i]  # J^-1 (pdd - Jdot w)
         ct = math.cos(th[i])
         st = math.sin(th[i])
         cp = COS_PHI[i]
         sp = SIN_PHI[i]
+        rho = fe + la * ct
+        s0, s1, s2 = px - rho * cp, py - rho * sp, pz + la * st  # s_i = C_i - B_i
         b0, b1, b2 = -la * st * cp, -la * st * sp, -la * ct  # b_i = dB_i/dtheta_i
         c0, c1, c2 = -la * ct * cp, -la * ct * sp, la * st  # b'_i
-        s0, s1, s2 = jx[i, 0], jx[i, 1], jx[i, 2]  # s_i
-        wi = w[i]
-        d10 = pd[0] - b0 * wi  # s_i'
-        d11 = pd[1] - b1 * wi
-        d12 = pd[2] - b2 * wi
-        d20 = pdd[0] - b0 * alpha - c0 * wi * wi  # s_i''
-        d21 = pdd[1] - b1 * alpha - c1 * wi * wi
-        d22 = pdd[2] - b2 * alpha - c2 * wi * wi
+        jq = s0 * b0 + s1 * b1 + s2 * b2  # Jq_i
         sbp = s0 * c0 + s1 * c1 + s2 * c2
-        num = (s0 * pddd[0] + s1 * pddd[1] + s2 * pddd[2] - 3.0 * sbp * wi * alpha
-               + jq[i] * wi * wi * wi + 3.0 * (d10 * d20 + d11 * d21 + d12 * d22))
-        jerk = num / jq[i]
+        # s_i . s_i' = 0 with s_i' = pd - b_i w_i
+        wi = (s0 * vx + s1 * vy + s2 * vz) / jq
+        d10 = vx - b0 * wi
+        d11 = vy - b1 * wi
+        d12 = vz - b2 * wi
+        # s_i . s_i'' + |s_i'|^2 = 0 with s_i'' = pdd - b_i alpha_i - b'_i w_i^2
+        alpha = (s0 * ax + s1 * ay + s2 * az - sbp * wi * wi
+                 + d10 * d10 + d11 * d11 + d12 * d12) / jq
+        d20 = ax - b0 * alpha - c0 * wi * wi
+        d21 = ay - b1 * alpha - c1 * wi * wi
+        d22 = az - b2 * alpha - c2 * wi * wi
+        num = (s0 * jx_ + s1 * jy_ + s2 * jz_ - 3.0 * sbp * wi * alpha
+               + jq * wi * wi * wi + 3.0 * (d10 * d20 + d11 * d21 + d12 * d22))
+        jerk = num / jq
         out[0, n, i] = th[i]
         out[1, n, i] = wi
         out[2, n, i] = alpha
@@ -82,14 +88,8 @@ def _derivs(prm, theta, cart, out):
     """out (4, n, 3) = theta, thetadot, thetaddot, thetadddot from theta (n, 3) and
     cart (4, n, 3) = p, pd, pdd, pddd. Returns the first index whose result is not
     finite (a singular pose), or -1."""
-    jx = np.empty((3, 3))
-    jq = np.empty(3)
-    jac = np.empty((3, 3))
-    w = np.empty(3)
-    jdw = np.empty(3)
     for n in range(theta.shape[0]):
-        if not _derivs_one(prm, theta[n], cart[0, n], cart[1, n], cart[2, n], cart[3, n], n,
-                           out, jx, jq, jac, w, jdw):
+        if not _derivs_one(prm, theta[n], cart, n, out):
             return n
     return -1
 
@@ -98,17 +98,10 @@ def _derivs(prm, theta, cart, out):
 def _ik_derivs1(prm, cart, out):
     """One sample: IK of cart[0, 0] and the derivatives into out (4, 3). Status 0 ok,
     1 unreachable, 2 singular."""
-    o = out.reshape((4, 1, 3))
     th = np.empty(3)
     if ik_kernel(prm, cart[0, 0], th) != 0:
         return 1
-    jx = np.empty((3, 3))
-    jq = np.empty(3)
-    jac = np.empty((3, 3))
-    w = np.empty(3)
-    jdw = np.empty(3)
-    if not _derivs_one(prm, th, cart[0, 0], cart[1, 0], cart[2, 0], cart[3, 0], 0, o, jx, jq,
-                       jac, w, jdw):
+    if not _derivs_one(prm, th, cart, 0, out.reshape((4, 1, 3))):
         return 2
     return 0
 
@@ -176,7 +169,8 @@ def joint_derivatives(robot: DeltaRobot, cart: np.ndarray, t: np.ndarray | None 
     if k >= 0:
         raise SingularPoseError(
             f"{source} at t = {tt[k]:.6g} s, point {_fmt(cart[0, k])} m: the Jacobian is "
-            "singular there, so the joint speeds are not determined")
+            "singular there (Jq: an arm stretched or folded along its rod), so the joint "
+            "speeds are not determined")
     return out
 
 
