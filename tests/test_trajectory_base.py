@@ -203,3 +203,22 @@ def test_sample_into_equals_sample(rl5, traj):
         traj.sample_into(0.1, np.empty((3, 3)))
     with pytest.raises(TrajectoryError, match="outside"):
         traj.sample_into(0.6, np.empty((4, 3)))
+
+
+def test_positions_equal_sample(rl5, traj):
+    # positions() evaluates the value alone (piecewise polynomials: a value-only Horner
+    # with an incremental piece search); the reference is sample(), which evaluates
+    # value and derivatives together with a binary piece search
+    rng = np.random.default_rng(3)
+    pp = tj.pick_and_place(rl5)
+    cases = (traj, pp, pp.to_joint(rl5), tj.pick_and_place(rl5, corners="clothoid"),
+             tj.circle(tj.pick_place.cycle_centre(rl5), 0.1, duration=0.8))
+    for tr in cases:
+        sorted_t = np.linspace(0, tr.duration, 2001)  # every breakpoint region, in order
+        shuffled = rng.permutation(sorted_t)  # the piece search must not assume order
+        at_breaks = np.asarray(tr.breaks)
+        for t in (sorted_t, shuffled, at_breaks, sorted_t.reshape(3, 667)):
+            np.testing.assert_allclose(tr.positions(t), tr.sample(t).q, rtol=0, atol=1e-14)
+    assert traj.positions(0.2).shape == (3,)
+    with pytest.raises(TrajectoryError, match="outside"):
+        traj.positions([0.1, 0.7])

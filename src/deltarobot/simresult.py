@@ -74,16 +74,18 @@ class SimResult:
         dur = min(reference.duration, m * ts)
         tt = np.linspace(0.0, dur, max(2, int(round(dur * PATH_RATE)) + 1))
         if reference.space == "cartesian":
-            path = reference.sample(tt)[0]
+            path = reference.positions(tt)
         else:
-            path = kinematics.forward(model, reference.sample(tt)[0])
+            path = kinematics.forward(model, reference.positions(tt))
+        # the logs and references belong to this run: their leading rows are kept, not
+        # copied
         return cls(
-            t=np.arange(m) * ts, theta=logs.theta[:m].copy(), theta_ref=q_ref[:m].copy(),
-            thetadot=logs.thetadot[:m].copy(), thetadot_ref=qd_ref[:m].copy(),
-            theta_meas=logs.theta_meas[:m].copy(), thetadot_meas=logs.thetadot_meas[:m].copy(),
-            tau_cmd=logs.u[:m].copy(), tau=logs.tau[:m].copy(),
-            saturated=logs.flags[:m] != 0, p=logs.p[:m].copy(), p_ref=p_ref[:m].copy(),
-            compute_time=logs.compute[:m].copy(), path_ref=np.ascontiguousarray(path), ts=ts,
+            t=np.arange(m) * ts, theta=logs.theta[:m], theta_ref=q_ref[:m],
+            thetadot=logs.thetadot[:m], thetadot_ref=qd_ref[:m],
+            theta_meas=logs.theta_meas[:m], thetadot_meas=logs.thetadot_meas[:m],
+            tau_cmd=logs.u[:m], tau=logs.tau[:m],
+            saturated=logs.flags[:m] != 0, p=logs.p[:m], p_ref=p_ref[:m],
+            compute_time=logs.compute[:m], path_ref=np.ascontiguousarray(path), ts=ts,
             diverged_at=diverged_at, meta=meta)
 
     def metrics(self) -> dict[str, Any]:

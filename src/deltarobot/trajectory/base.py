@@ -166,6 +166,23 @@ class Trajectory:
                 out[k] = s[k][0]
         return out
 
+    def positions(self, t: object) -> np.ndarray:
+        """q alone at the times `t` (array_like (...), s, in [0, duration]), shape
+        ``t.shape + (ndof,)``: :meth:`sample` without the derivatives, for long
+        samplings of the path (piecewise polynomials evaluate only the value)."""
+        arr = np.asarray(t, dtype=np.float64)
+        tt, _ = self._check_times(arr.reshape(-1), "raise")
+        out = np.empty((tt.shape[0], self.ndof))
+        self._eval_positions(tt, out)
+        return out.reshape(arr.shape + (self.ndof,))
+
+    def _eval_positions(self, t: np.ndarray, out: np.ndarray) -> None:
+        """Fill out (n, ndof) with q at the checked times t (n,); override where the
+        value alone is cheaper than :meth:`_eval`."""
+        full = np.empty((4, t.shape[0], self.ndof))
+        self._eval(t, full, False)
+        out[:] = full[0]
+
     def __call__(self, t: object) -> State:
         """Same as :meth:`sample`."""
         return self.sample(t)

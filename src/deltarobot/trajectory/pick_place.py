@@ -101,6 +101,9 @@ class PickPlace(Trajectory):
     def _eval1(self, t: float, out: np.ndarray, left: bool) -> None:
         self.inner._eval1(t, out, left)
 
+    def _eval_positions(self, t: np.ndarray, out: np.ndarray) -> None:
+        self.inner._eval_positions(t, out)
+
 
 _CENTRES: dict[tuple[object, object], tuple[float, float, float]] = {}
 

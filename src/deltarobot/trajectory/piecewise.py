@@ -70,6 +70,26 @@ def pp_eval(breaks, coef, t, left, out):
         pp_eval_one(breaks, coef, t[n], left, n, out)
 
 
+@njit(cache=True, error_model="numpy")
+def pp_positions(breaks, coef, t, out):
+    """out (len(t), ndof): the value of the piecewise polynomial at t (right-sided at
+    breakpoints). The piece search restarts from the last piece, so a sorted t costs
+    one comparison per sample."""
+    m = breaks.shape[0] - 1
+    ncoef = coef.shape[1]
+    k = 0
+    for n in range(t.shape[0]):
+        tn = t[n]
+        if not (breaks[k] <= tn and (tn < breaks[k + 1] or k == m - 1)):
+            k = find_piece(breaks, tn, False)
+        tau = tn - breaks[k]
+        for d in range(coef.shape[2]):
+            v = 0.0
+            for p in range(ncoef - 1, -1, -1):
+                v = v * tau + coef[k, p, d]
+            out[n, d] = v
+
+
 class PiecewisePolynomial(Trajectory):
     """A piecewise polynomial trajectory q(t), t in [breaks[0] = 0, breaks[-1]].
 
@@ -121,6 +141,9 @@ class PiecewisePolynomial(Trajectory):
 
     def _eval1(self, t: float, out: np.ndarray, left: bool) -> None:
         pp_eval1(self._breaks, self.coef, t, left, out)
+
+    def _eval_positions(self, t: np.ndarray, out: np.ndarray) -> None:
+        pp_positions(self._breaks, self.coef, t, out)
 
     # -- building --------------------------------------------------------------------
     def shifted(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
