@@ -113,7 +113,11 @@ def friction_joint(prm, w):
     if fs != 0.0:
         r = w / prm[P_VS]
         level += fs * math.exp(-r * r)
-    return prm[P_FV] * w + level * math.tanh(w / prm[P_EPS])
+    x = w / prm[P_EPS]
+    # tanh is exactly +/-1 in float64 beyond |x| = 19.1: skip the libm call there (most
+    # of the time: eps is 1e-3 rad/s)
+    sx = math.copysign(1.0, x) if abs(x) > 19.1 else math.tanh(x)
+    return prm[P_FV] * w + level * sx
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FM)
