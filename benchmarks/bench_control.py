@@ -13,6 +13,18 @@ import deltarobot as dr
 from deltarobot.trajectory.pick_place import pick_and_place
 
 
+def _mj_step_us(robot: dr.DeltaRobot) -> float:
+    """Raw mj_step time of the robot's MuJoCo model (us), best of 5 x 1000 steps."""
+    import mujoco
+
+    from deltarobot.plants.mujoco import MujocoPlant
+
+    plant = MujocoPlant(robot, 1e-4)
+    plant.reset(dr.kinematics.inverse(robot, [0.0, 0.0, -0.9]))
+    m, d = plant.model, plant.data
+    return best_of(lambda: mujoco.mj_step(m, d, nstep=1000)) / 1000 * 1e6
+
+
 def run(quick: bool = False) -> list[dict]:
     robot = dr.load_robot("rl5-1450").with_payload(1.0)
     model = robot.with_payload(0.9)
@@ -29,15 +41,29 @@ def run(quick: bool = False) -> list[dict]:
     traj = pick_and_place(robot, cycle_time=0.5, cycles=2)
     ct = dr.control.make("computed-torque", model)
     dr.simulate(robot, ct, traj, duration=0.05)  # compile / load caches
-    best = np.inf
-    for _ in range(3 if quick else 5):
+    walls = []
+    for _ in range(10 if quick else 40):
         t0 = time.perf_counter()
         r = dr.simulate(robot, ct, traj, duration=1.0)
-        best = min(best, time.perf_counter() - t0)
-    rows.append({"name": "closed loop, reduced model, computed torque, 1 kHz", "value": 1.0 / best,
+        walls.append(time.perf_counter() - t0)
+    best5 = min(walls[:5])
+    rows.append({"name": "closed loop, reduced model, computed torque, 1 kHz", "value": 1.0 / best5,
                  "unit": "x real time", "budget": ">= 200",
                  "note": "dr.simulate wall time for 1 s simulated, SimResult included "
-                         "(DESIGN.md; compiled loop)"})
+                         "(DESIGN.md: best of 5; compiled loop)"})
+    rows.append({"name": "same, best and median of all runs",
+                 "value": 1.0 / min(walls), "unit": "x real time",
+                 "note": f"median {1.0 / float(np.median(walls)):.0f}x over {len(walls)} runs "
+                         "(this host's speed drifts)"})
+    rows.append({"name": "same, time inside the compiled loop", "value": r.meta["wall_time"] * 1e3,
+                 "unit": "ms", "note": "plant (RK4, 2 sub-steps), law, sensor; the rest is "
+                                      "reference, replay timing and SimResult"})
+    # the host's speed at this moment, for reading the figures above: DESIGN.md anchors
+    # this budget on a MuJoCo step (7 us in C there; this robot's model took 12.4-14 us
+    # on this host when it was quiet)
+    rows.append({"name": "host speed now: raw mj_step of the rl5-1450 model",
+                 "value": _mj_step_us(robot), "unit": "us/step",
+                 "note": "12.4-14 us on this host when quiet"})
     rows.append({"name": "SimResult.metrics() of that run",
                  "value": best_of(r.metrics, repeat=3) * 1e3, "unit": "ms"})
     best_py = np.inf
