@@ -15,6 +15,7 @@ valid range is in :data:`SCHEMA`; unknown keys and out-of-range values raise
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import tomllib
 from collections.abc import Mapping
@@ -346,8 +347,21 @@ class DeltaRobot:
 
 def presets() -> list[str]:
     """Names of the built-in robots, e.g. ``['example', 'lab', 'rl5-1450']``."""
+    return list(_preset_names())
+
+
+@functools.cache
+def _preset_names() -> tuple[str, ...]:
     root = resources.files("deltarobot") / "presets"
-    return sorted(p.name[:-5] for p in root.iterdir() if p.name.endswith(".toml"))
+    return tuple(sorted(p.name[:-5] for p in root.iterdir() if p.name.endswith(".toml")))
+
+
+@functools.cache
+def _preset(name: str) -> DeltaRobot:
+    """A built-in robot, parsed and validated once per process (robots are immutable;
+    a sweep loads the same preset for every case)."""
+    res = resources.files("deltarobot") / "presets" / f"{name}.toml"
+    return _from_dict(tomllib.loads(res.read_text()), source=f"preset {name!r}")
 
 
 def load_robot(robot: str | Path | Mapping[str, Any] | DeltaRobot) -> DeltaRobot:
@@ -370,9 +384,8 @@ def load_robot(robot: str | Path | Mapping[str, Any] | DeltaRobot) -> DeltaRobot
         return _from_dict(robot, source="<dict>")
     if isinstance(robot, str | Path):
         name = str(robot)
-        if name in presets():
-            res = resources.files("deltarobot") / "presets" / f"{name}.toml"
-            return _from_dict(tomllib.loads(res.read_text()), source=f"preset {name!r}")
+        if name in _preset_names():
+            return _preset(name)
         path = Path(robot)
         if not path.is_file():
             raise ConfigError(

@@ -8,6 +8,7 @@ coefficients ``coef`` (m, K, ndof) in ascending powers of the local time
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -222,9 +223,14 @@ class PiecewisePolynomial(Trajectory):
 def taylor_shift(c: np.ndarray, delta: float) -> np.ndarray:
     """Coefficients (K, n) of the same polynomials in powers of (tau - delta):
     c'_p = sum_{q >= p} binom(q, p) c_q delta^(q - p)."""
-    K = c.shape[0]
-    out = np.zeros_like(c)
-    for p in range(K):
-        for q in range(p, K):
-            out[p] += math.comb(q, p) * c[q] * delta ** (q - p)
-    return out
+    binom, expo = _shift_tables(c.shape[0])
+    return (binom * float(delta) ** expo) @ c
+
+
+@functools.cache
+def _shift_tables(k: int) -> tuple[np.ndarray, np.ndarray]:
+    """binom(q, p) for q >= p (0 below), and the exponents max(q - p, 0), (k, k)."""
+    p, q = np.indices((k, k))
+    binom = np.array([[math.comb(j, i) if j >= i else 0 for j in range(k)]
+                      for i in range(k)], dtype=np.float64)
+    return binom, np.maximum(q - p, 0).astype(np.float64)
