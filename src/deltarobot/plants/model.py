@@ -130,14 +130,11 @@ _NROWS = 36
 # --------------------------------------------------------------------------------------
 
 
-@njit(cache=True, error_model="numpy", fastmath=_FM, inline="always")
-def _rhs_inline(prm, voltage, src, so, u, fext, w, ko, flags):
+@njit(cache=True, error_model="numpy", fastmath=_FM)
+def _rhs(prm, voltage, src, so, u, fext, w, ko, flags):
     """State derivative of the state in rows so, so+1, so+2 of src (theta, thetadot,
     current) for input u: into rows ko..ko+2 of w, the applied torque into row ko+3,
-    the current into row _CUR; ORs the drive's SAT_* bits into flags. Returns ST_*.
-
-    Inlined into RK4's one call site (the hot path: 5-10 % of a step); :func:`_rhs`
-    is the same compiled once, for the adaptive integrator."""
+    the current into row _CUR; ORs the drive's SAT_* bits into flags. Returns ST_*."""
     w0 = src[so + 1, 0]
     w1 = src[so + 1, 1]
     w2 = src[so + 1, 2]
@@ -185,12 +182,6 @@ def _rhs_inline(prm, voltage, src, so, u, fext, w, ko, flags):
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FM)
-def _rhs(prm, voltage, src, so, u, fext, w, ko, flags):
-    """:func:`_rhs_inline`, compiled once."""
-    return _rhs_inline(prm, voltage, src, so, u, fext, w, ko, flags)
-
-
-@njit(cache=True, error_model="numpy", fastmath=_FM)
 def _clip_current(prm, x, flags):
     ilim = _current_limit(prm)
     for j in range(3):
@@ -214,15 +205,15 @@ def _rk4(prm, voltage, lstate, x, u, fext, dt, n, w, flags, out):
     for j in range(3):
         w[_TACC, j] = 0.0
     for _ in range(n):
-        for s in range(4):
-            # stage s evaluates x + c_s h k_(s-1) (x itself for s = 0), built in rows _XT
+        st = _rhs(prm, voltage, x, 0, u, fext, w, _K, flags)
+        if st != ST_OK:
+            return st
+        for s in range(1, 4):
             c = _RK4_C[s] * hs
-            kp = _K + 4 * (s - 1)
-            for r in range(3):
+            for r in range(nrows):
                 for j in range(3):
-                    w[_XT + r, j] = x[r, j] + c * w[kp + r, j] if (s > 0 and r < nrows) \
-                        else x[r, j]
-            st = _rhs_inline(prm, voltage, w, _XT, u, fext, w, _K + 4 * s, flags)
+                    w[_XT + r, j] = x[r, j] + c * w[_K + 4 * (s - 1) + r, j]
+            st = _rhs(prm, voltage, w, _XT, u, fext, w, _K + 4 * s, flags)
             if st != ST_OK:
                 return st
         for r in range(nrows):
