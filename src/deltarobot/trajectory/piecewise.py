@@ -233,4 +233,7 @@ def _shift_tables(k: int) -> tuple[np.ndarray, np.ndarray]:
     p, q = np.indices((k, k))
     binom = np.array([[math.comb(j, i) if j >= i else 0 for j in range(k)]
                       for i in range(k)], dtype=np.float64)
-    return binom, np.maximum(q - p, 0).astype(np.float64)
+    expo = np.maximum(q - p, 0).astype(np.float64)
+    binom.setflags(write=False)  # shared by every call
+    expo.setflags(write=False)
+    return binom, expo
