@@ -296,7 +296,7 @@ def terms_kernel(prm, theta, thetadot, want_h, m, h, g, ws):
     prm : ndarray
         ``robot.packed``.
     theta, thetadot : ndarray (3,)
-        rad, rad/s. `thetadot` is not read when `want_h` is False.
+        rad, rad/s. `thetadot` is not used when `want_h` is False.
     want_h : bool
         Compute h (needs Jdot thetadot); when False, h is not touched.
     m, h, g : ndarray (3, 3), (3,), (3,)
@@ -310,12 +310,9 @@ def terms_kernel(prm, theta, thetadot, want_h, m, h, g, ws):
     int
         Status code ST_* (0 = ok). See :func:`terms_tuple` for the method.
     """
-    if want_h:
-        st, p, s0, s1, s2, q, j0, j1, j2, mm, gg, hh, a = terms_tuple(
-            prm, theta[0], theta[1], theta[2], thetadot[0], thetadot[1], thetadot[2], True)
-    else:
-        st, p, s0, s1, s2, q, j0, j1, j2, mm, gg, hh, a = terms_tuple(
-            prm, theta[0], theta[1], theta[2], 0.0, 0.0, 0.0, False)
+    # thetadot is used only with want_h
+    st, p, s0, s1, s2, q, j0, j1, j2, mm, gg, hh, a = terms_tuple(
+        prm, theta[0], theta[1], theta[2], thetadot[0], thetadot[1], thetadot[2], want_h)
     if st != ST_OK:
         return st
     for r in range(3):
@@ -438,12 +435,9 @@ def _pose(prm, what, theta, thetadot, x, out, mout):
         return ST_NONFINITE
     if what == _W_KE and not _finite3(thetadot):
         return ST_NONFINITE
-    if want_h:
-        st, p, s0, s1, s2, q, j0, j1, j2, mm, g, h, a = terms_tuple(
-            prm, theta[0], theta[1], theta[2], thetadot[0], thetadot[1], thetadot[2], True)
-    else:
-        st, p, s0, s1, s2, q, j0, j1, j2, mm, g, h, a = terms_tuple(
-            prm, theta[0], theta[1], theta[2], 0.0, 0.0, 0.0, False)
+    # thetadot is used only with want_h
+    st, p, s0, s1, s2, q, j0, j1, j2, mm, g, h, a = terms_tuple(
+        prm, theta[0], theta[1], theta[2], thetadot[0], thetadot[1], thetadot[2], want_h)
     if st != ST_OK:
         return st
     m00, m11, m22, m01, m02, m12 = mm
