@@ -74,6 +74,7 @@ from .base import InputKind
 __all__ = [
     "ModelPlant",
     "StepKernelArgs",
+    "exact_rods",
     "model_step_kernel",
     "stable_substep",
 ]
@@ -432,6 +433,14 @@ def stable_substep(robot: DeltaRobot, input: InputKind = "torque") -> float:
     return math.inf if lam == 0.0 else 2.5 / lam
 
 
+def exact_rods(robot: DeltaRobot) -> DeltaRobot:
+    """`robot` with the rods' real inertia (``rod_model = "exact"``): `robot` itself if
+    it has them, else its copy with only the rod model changed."""
+    if robot.masses.rod_model == "exact":
+        return robot
+    return robot.replace(masses={"rod_model": "exact"})
+
+
 class StepKernelArgs(NamedTuple):
     """The plant's own buffers, for a compiled loop that calls
     ``model_step_kernel(prm, opts, x, u, dt, out)`` itself (state stays shared)."""
@@ -459,8 +468,11 @@ class ModelPlant:
     Parameters
     ----------
     robot : DeltaRobot
-        The plant's "true" robot (mass matrix per its ``rod_model``, its friction,
-        actuator and limits).
+        The plant's "true" robot (its masses, friction, actuator and limits). The
+        plant always simulates the rods' real inertia (``rod_model = "exact"``),
+        whatever `robot` carries: the plant is the truth, and the thesis' ``"lumped"``
+        split of each rod's mass between its two ends is an approximation a
+        controller's model may choose, not a property of the robot.
     input : {"torque", "voltage"}
         What :meth:`step` takes: joint torques, N m (a drive with a current loop), or
         armature voltages, V (needs an ``[actuator]``).
@@ -480,6 +492,11 @@ class ModelPlant:
 
     Notes
     -----
+    :attr:`robot` is the robot the plant simulates: `robot` itself, or its copy with
+    ``rod_model = "exact"`` when `robot` carries ``"lumped"``. The MuJoCo plant
+    (:class:`~deltarobot.plants.mujoco.MujocoPlant`) models each rod as a real body
+    too, so both plants play the same robot.
+
     ``step(u, dt)`` is one compiled call. ``applied_torque`` and ``saturated`` report
     the drive over the last step (:mod:`deltarobot.actuators` has the limits).
     """
@@ -501,6 +518,7 @@ class ModelPlant:
                 raise InputError(f"{name} = {v!r}; valid: a finite number > 0")
         if not (isinstance(max_steps, int | np.integer) and max_steps >= 1):
             raise InputError(f"max_steps = {max_steps!r}; valid: an integer >= 1")
+        robot = exact_rods(robot)
         self.robot = robot
         self.input: InputKind = input
         self.integrator = integrator
