@@ -27,8 +27,16 @@ ZERO3 = np.zeros(3)
 ZERO3.setflags(write=False)
 
 
+def exact(robot):
+    """The robot the plant simulates: the rods' real inertia, whatever `robot` carries
+    (the presets keep the thesis' lumped split, a controller's model choice)."""
+    return robot.replace(masses={"rod_model": "exact"})
+
+
 def rhs(robot, x, u, input="torque", fext=ZERO3):
-    """xdot of (theta, thetadot[, i]) from the public API: drive, friction, J^T F."""
+    """xdot of (theta, thetadot[, i]) from the public API: drive, friction, J^T F, with
+    the rods' real inertia."""
+    robot = exact(robot)
     th, td = x[:3], x[3:6]
     if input == "torque":
         tau = ac.torque_drive(robot, u, td).torque
@@ -181,7 +189,7 @@ def _free_motion_energy_drift(robot, substeps, t_end=0.3):
         pz = plant.tcp()[2]
         u = robot.gravity * (-m.ma * m.lc * np.sum(np.sin(th)) + (m.elbow_mass + m.mb)
                              * np.sum(bz) + (m.mtcp + m.payload + 3 * m.mb) * pz)
-        return dy.kinetic_energy(robot, th, td) + u - tau @ th
+        return dy.kinetic_energy(exact(robot), th, td) + u - tau @ th
 
     e0 = energy()
     drift = 0.0
@@ -193,10 +201,11 @@ def _free_motion_energy_drift(robot, substeps, t_end=0.3):
 
 @pytest.mark.parametrize("rod_model", ["lumped", "exact"])
 def test_energy_conserved_in_free_frictionless_motion(rod_model):
-    # reference: energy conservation (docs/model.md). Bound: the default RK4 (2 x 0.5 ms per
-    # 1 ms step) drifts < 1e-12 J over 0.3 s while the joints reach 3 rad/s (measured
-    # 1.5e-13 J lumped, 2.6e-13 J exact); one sub-step (1 ms) drifts ~16x more (order
-    # 4; measured 13.8x and 13.0x, near the rounding floor of ~3e-14 J)
+    # reference: energy conservation (docs/model.md) of the exact-rod model, which the
+    # plant simulates whatever rod_model the robot carries. Bound: the default RK4
+    # (2 x 0.5 ms per 1 ms step) drifts < 1e-12 J over 0.3 s while the joints reach
+    # 3 rad/s (measured 2.6e-13 J); one sub-step (1 ms) drifts ~16x more (order 4;
+    # measured 13.0x, near the rounding floor of ~3e-14 J)
     robot = RL5.replace(masses={"rod_model": rod_model},
                         friction={"viscous": 0.0, "coulomb": 0.0})
     d2, w = _free_motion_energy_drift(robot, 2)
@@ -204,6 +213,42 @@ def test_energy_conserved_in_free_frictionless_motion(rod_model):
     assert np.max(np.abs(w)) > 1.0
     assert d2 < 1e-12
     assert 10 < d1 / d2 < 24
+
+
+def _pd_run(plant, th0, control, n):
+    plant.reset(th0)
+    out = []
+    for _ in range(n):
+        th, td = plant.state()
+        plant.step(control(np.concatenate([th, td])), 1e-3)
+        out.append(np.concatenate(plant.state()))
+    return np.array(out)
+
+
+def test_plant_simulates_the_exact_rods_whatever_the_robot_carries():
+    # The plant is the truth: a robot with rod_model = "lumped" (the presets' default)
+    # is simulated with the rods' real inertia. Reference 1: the plant of the same robot
+    # with rod_model = "exact" (bit-equal). Reference 2 (independent): the MuJoCo
+    # multibody (real rod bodies, closed loops), integrated by MuJoCo's RK4 at 0.1 ms
+    # (its Euler is first order: 6e-5 rad off on this move), frictionless, under the
+    # same PD law for 100 ms. Measured: 2.2e-7 rad, 7.1e-6 rad/s; simulating the lumped
+    # split instead errs by 1.4e-3 rad and 4.4e-2 rad/s against MuJoCo.
+    from deltarobot.plants.mujoco import MujocoPlant
+
+    lumped = RL5.with_payload(1.0).replace(friction={"coulomb": 0.0})
+    assert lumped.masses.rod_model == "lumped"
+    exact_robot = exact(lumped)
+    plant = ModelPlant(lumped)
+    assert plant.robot.masses.rod_model == "exact"
+    assert plant.robot.masses.payload == 1.0
+    assert stable_substep(lumped) == stable_substep(exact_robot)
+    ctrl = pd_control(lumped, TH_RL5 + np.array([0.1, -0.1, 0.05]), 3000.0, 120.0)
+    got = _pd_run(plant, TH_RL5, ctrl, 100)
+    np.testing.assert_array_equal(got, _pd_run(ModelPlant(exact_robot), TH_RL5, ctrl, 100))
+    mj = _pd_run(MujocoPlant(lumped, dt=1e-4, integrator="RK4"), TH_RL5, ctrl, 100)
+    assert np.max(np.abs(mj[:, 3:])) > 1.0  # it moved
+    assert np.max(np.abs(got[:, :3] - mj[:, :3])) < 1e-6
+    assert np.max(np.abs(got[:, 3:] - mj[:, 3:])) < 3e-5
 
 
 def test_external_force_enters_by_virtual_work():
@@ -229,7 +274,7 @@ def test_external_force_enters_by_virtual_work():
     p0 = plant.tcp()
     for _ in range(10):
         plant.step(dy.gravity(robot, TH_RL5), 1e-3)
-    jac, m = kin.jacobian(robot, TH_RL5), dy.mass_matrix(robot, TH_RL5)
+    jac, m = kin.jacobian(robot, TH_RL5), dy.mass_matrix(exact(robot), TH_RL5)
     pred = 0.5 * 0.01**2 * jac @ np.linalg.solve(m, jac.T @ f)
     dp = plant.tcp() - p0
     assert np.linalg.norm(dp - pred) < 2e-4 * np.linalg.norm(pred)
@@ -308,13 +353,13 @@ def test_compiled_kernel_drives_the_same_state():
 
 def test_stable_substep_warning():
     # reference: RK4's real-axis stability limit 2.785 on the friction mode's
-    # eigenvalue (Fv + Fc/eps)/Ia: rl5 (2 + 5000)/1.715 = 2917 1/s -> h < 0.95 ms
-    h = stable_substep(RL5)
-    ia = 55**2 * 4.31e-4 + 0.27854 + (0.525 + 0.226) * 0.42**2  # 1.71479 kg m^2
-    assert h == pytest.approx(2.5 * ia / (2 + 5 / 1e-3), rel=1e-12)
-    exact = RL5.replace(masses={"rod_model": "exact"})  # bound: the arm without rods
-    assert stable_substep(exact) == pytest.approx(2.5 * (ia - 0.525 * 0.42**2) / 5002,
-                                                  rel=1e-12)
+    # eigenvalue (Fv + Fc/eps)/Ia, Ia bounded below by the arm without rods (the plant
+    # simulates the rods' real inertia whatever the robot's rod_model): rl5
+    # (2 + 5000)/1.5696 = 3187 1/s -> h < 0.87 ms
+    ia = 55**2 * 4.31e-4 + 0.27854 + 0.226 * 0.42**2  # 1.569618 kg m^2
+    for rod_model in ("lumped", "exact"):
+        robot = RL5.replace(masses={"rod_model": rod_model})
+        assert stable_substep(robot) == pytest.approx(2.5 * ia / (2 + 5 / 1e-3), rel=1e-12)
     plant = ModelPlant(RL5, substeps=1)
     plant.reset(TH_RL5)
     with pytest.warns(RuntimeWarning, match="stable step"):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 import deltarobot as dr
@@ -35,7 +36,8 @@ def test_default_scenario_is_the_issue_s():
     assert s["robot"] == {"preset": "rl5-1450", "file": None, "payload": 1.0}
     assert s["trajectory"]["cycle_time"] == 0.40 and s["trajectory"]["cycles"] == 3
     assert (s["trajectory"]["height"], s["trajectory"]["width"]) == (0.025, 0.305)
-    assert s["plant"] == {"kind": "mujoco", "dt": 1e-4, "input": "torque"}
+    assert s["plant"] == {"kind": "mujoco", "dt": 1e-4, "integrator": "RK4",
+                          "input": "torque"}
     assert s["control"]["ts"] == 1e-3 and s["control"]["compute_delay"] == 1
     assert s["sensors"]["encoder_bits"] == 20
     assert s["control"]["controllers"] == ["pid", "pd-gravity", "computed-torque",
@@ -164,3 +166,72 @@ def test_infeasible_run_fails_before_simulating():
     sc = load_scenario({**SMALL, "trajectory": {**SMALL["trajectory"], "cycle_time": 0.05}})
     with pytest.raises(dr.ConfigError, match="infeasible"):
         sc.run("pid")
+
+
+# --- the MuJoCo plant's integrator, the payload scenario, the MuJoCo robustness sweep --
+
+SHORT = {"trajectory": {"cycles": 1, "hold": 0.05}}
+
+
+def test_mujoco_run_uses_the_scenario_integrator():
+    # the reference: simulate() wired by hand with a MujocoPlant built with the
+    # integrator; Euler (first order) gives another run, and the meta says which ran
+    from deltarobot.plants.mujoco import MujocoPlant
+
+    sc = load_scenario({**SMALL, "plant": {"kind": "mujoco"}})
+    assert sc.settings["plant"]["integrator"] == "RK4"
+    a = sc.run("computed-torque")
+    true, model = sc.plant_robot(), sc.model_robot()
+    b = dr.simulate(true, sc.controller("computed-torque", model), sc.trajectory(true),
+                    plant=MujocoPlant(true, dt=1e-4, integrator="RK4"), hold=0.05,
+                    sensors=sc.sensors(), compute_delay=1, seed=0)
+    assert (a.theta == b.theta).all() and (a.tau == b.tau).all()
+    assert a.meta["plant"] == "mujoco" and a.meta["plant_integrator"] == "RK4"
+    euler = sc.with_overrides(plant={"integrator": "Euler"}).run("computed-torque")
+    assert euler.meta["plant_integrator"] == "Euler"
+    assert np.max(np.abs(euler.theta - a.theta)) > 1e-7
+
+
+def test_bad_integrator_names_the_valid_ones():
+    with pytest.raises(dr.ConfigError, match=r"plant.integrator.*'RK4', 'Euler'"):
+        load_scenario({**SMALL, "plant": {"kind": "mujoco", "integrator": "rk45"}})
+
+
+def test_payload_scenario_is_the_issue_s_and_runs():
+    # the issue's item 5: 10 pick cycles, 2.5 kg carried, 0.9 kg assumed, MuJoCo plant,
+    # the default scenario's controllers; a short run shows the payload error: the same
+    # controller errs more than on the default scenario (0.1 kg off)
+    sc = load_scenario("payload")
+    s = sc.settings
+    assert s["robot"]["payload"] == 2.5 and s["model"]["payload"] == 0.9
+    assert s["trajectory"]["kind"] == "pick-place" and s["trajectory"]["cycles"] == 10
+    assert s["plant"]["kind"] == "mujoco" and s["plant"]["integrator"] == "RK4"
+    assert s["control"]["controllers"] == load_scenario("default").settings["control"][
+        "controllers"]
+    sc.check()
+    short = sc.with_overrides(**SHORT)
+    assert short.prepared.plant_robot.masses.payload == 2.5
+    assert short.prepared.model_robot.masses.payload == 0.9
+    heavy = short.run("computed-torque").metrics()
+    light = load_scenario("default").with_overrides(**SHORT).run("computed-torque").metrics()
+    assert not heavy["diverged"] and heavy["cart_err_max"] > 1.5 * light["cart_err_max"]
+
+
+def test_mujoco_robustness_sweep_is_the_reduced_one_on_mujoco():
+    from pathlib import Path
+
+    from deltarobot.sweeps import load_sweep
+
+    ex = Path(__file__).resolve().parents[1] / "examples"
+    mj = load_sweep(ex / "sweep_robustness_mujoco.toml")
+    rm = load_sweep(ex / "sweep_robustness.toml")
+    assert mj.n_cases == rm.n_cases == 200
+    assert mj.base.settings["plant"]["kind"] == "mujoco"
+    assert mj.base.settings["plant"]["integrator"] == "RK4"
+    assert mj.base.settings["trajectory"]["cycles"] == 3
+    assert rm.base.settings["plant"]["kind"] == "model"
+    for i in (0, 7, 123, 199):  # the same draws and seeds, case by case
+        assert mj.case(i).values == rm.case(i).values and mj.case(i).seed == rm.case(i).seed
+    case = mj.case(3)
+    r = mj.scenario(case).with_overrides(**SHORT).run(case.controller)
+    assert r.meta["plant"] == "mujoco" and not r.metrics()["diverged"]

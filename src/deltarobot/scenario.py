@@ -21,6 +21,7 @@ plant, the controllers with their options, sensors, disturbances and the seed::
     [plant]
     kind = "mujoco"              # or "model"
     dt = 1e-4                    # s, physics step (MuJoCo)
+    integrator = "RK4"           # MuJoCo's; "Euler" is first order (see Scenario.run)
     [control]
     ts = 1e-3                    # s, 1 kHz
     compute_delay = 1            # samples
@@ -145,6 +146,9 @@ SCHEMA: dict[str, dict[str, _K]] = {
     "plant": {
         "kind": _K(str, "mujoco", choices=("mujoco", "model")),
         "dt": _K(float, 1e-4, 1e-6, 1e-2, doc="s, physics step (MuJoCo)"),
+        "integrator": _K(str, "RK4", choices=("RK4", "Euler", "implicitfast", "implicit"),
+                         doc="MuJoCo's integrator (RK4: fourth order; the others are "
+                         "first order)"),
         "input": _K(str, "torque", choices=("torque",), doc="drive input"),
     },
     "control": {
@@ -536,6 +540,16 @@ class Scenario:
         -------
         SimResult
             With the scenario's plant, hold, sensors, compute delay, disturbance and seed.
+
+        Notes
+        -----
+        The MuJoCo plant steps with ``plant.integrator``, by default MuJoCo's RK4.
+        MuJoCo's semi-implicit Euler is first order: at dt = 0.1 ms its position leads
+        the true motion by about dt/2 times the speed (6e-5 rad after a 0.1 rad PD
+        move in 0.1 s, against 2e-7 rad with RK4, both against the reduced model
+        integrated at rtol 1e-10), which makes the smallest tracking errors of the
+        robustness sweep up to 1.6 times larger than the same run's on RK4 or on the
+        reduced model. RK4 costs about four times Euler's step.
         """
         from .simulate import simulate
 
@@ -543,11 +557,21 @@ class Scenario:
         ctrl = self._design(controller) if isinstance(controller, str) else controller
         c, p = self.settings["control"], self.settings["plant"]
         force = self.settings["disturbance"]["force"]
-        return simulate(run.plant_robot, ctrl, run.trajectory, plant=p["kind"],
-                        plant_dt=p["dt"], hold=self.settings["trajectory"]["hold"],
-                        sensors=run.sensors, compute_delay=c["compute_delay"],
-                        external_force=force if any(force) else None,
-                        seed=int(self.settings["seed"]), progress=progress, compiled=compiled)
+        plant: Any = p["kind"]
+        if plant == "mujoco":
+            from .plants.mujoco import MujocoPlant
+
+            plant = MujocoPlant(run.plant_robot, dt=p["dt"], input=ctrl.command,
+                                integrator=p["integrator"])
+        res = simulate(run.plant_robot, ctrl, run.trajectory, plant=plant,
+                       plant_dt=p["dt"], hold=self.settings["trajectory"]["hold"],
+                       sensors=run.sensors, compute_delay=c["compute_delay"],
+                       external_force=force if any(force) else None,
+                       seed=int(self.settings["seed"]), progress=progress, compiled=compiled)
+        res.meta["plant"] = p["kind"]
+        if p["kind"] == "mujoco":
+            res.meta["plant_integrator"] = p["integrator"]
+        return res
 
     def controller(self, name: str, model: DeltaRobot | None = None) -> Any:
         """Build controller `name` with its [control.options.NAME]."""

@@ -414,15 +414,16 @@ def stable_substep(robot: DeltaRobot, input: InputKind = "torque") -> float:
     ``Fv + (Fc + Fs) / eps`` (N m s/rad) over the smallest joint inertia, and for
     voltage input the back-EMF damping ``eta Kr^2 Km Kb / Ra`` over the same inertia
     and, with La > 0, the armature, ``Ra / La``. The inertia is bounded below
-    by the arm alone, ``Im Kr^2 + I_arm + elbow_mass la^2`` (plus ``mb la^2`` for
-    lumped rods): the rods and the platform only add kinetic energy. RK4's stability
+    by the arm alone, ``Im Kr^2 + I_arm + elbow_mass la^2``: the rods (real inertia,
+    which :class:`ModelPlant` simulates whatever `robot`'s ``rod_model``) and the
+    platform only add kinetic energy. RK4's stability
     limit on the negative real axis is |lambda h| <= 2.785; this returns
     ``2.5 / lambda_max`` (inf without a stiff term).
     """
     fr = robot.friction
     slope = fr.viscous + (fr.coulomb + fr.stribeck_torque) / fr.smoothing
     m = robot.masses
-    i_min = robot.packed[P_IA] - (m.mb * robot.geometry.la**2 if m.rod_model == "exact" else 0.0)
+    i_min = robot.packed[P_IA] - m.mb * robot.geometry.la**2
     lam = slope / i_min
     a = robot.actuator
     if input == "voltage" and a is not None:
@@ -478,8 +479,8 @@ class ModelPlant:
         armature voltages, V (needs an ``[actuator]``).
     substeps : int
         RK4 steps per :meth:`step` call. Default 2: 0.5 ms at 1 kHz control, inside
-        the stable step of every preset (:func:`stable_substep`: 0.72 ms for ``lab``,
-        0.86 ms for ``rl5-1450``), accurate to ~1e-14 rad per period for smooth
+        the stable step of every preset (:func:`stable_substep`: 0.65 ms for ``lab``,
+        0.81 ms for ``rl5-1450``), accurate to ~1e-14 rad per period for smooth
         motion and to ~1e-6 rad where a speed reverses (module docstring).
     integrator : {"rk4", "adaptive"}
         Fixed-step RK4, or Dormand-Prince 5(4) with error control.

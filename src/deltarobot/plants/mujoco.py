@@ -312,7 +312,12 @@ class MujocoPlant:
         and, La > 0, update the current): slower than torque input.
         The limit rules are those of :mod:`deltarobot.actuators`.
     integrator : str
-        MuJoCo's integrator (see :func:`~deltarobot.plants.mjcf.build_mjcf`).
+        MuJoCo's integrator (see :func:`~deltarobot.plants.mjcf.build_mjcf`). The
+        default "Euler" (semi-implicit) is first order: its positions lead the true
+        motion by about dt/2 times the speed (6e-5 rad after a 0.1 rad PD move in
+        0.1 s at dt = 0.1 ms), while "RK4" stays within 2e-7 rad of the reduced model
+        on the same move at about four times the cost per step. Scenarios use "RK4"
+        (``[plant] integrator``).
     track_gap : {"step", "substep", "off"}
         When the running maximum of the loop gap (:attr:`max_loop_gap`) is updated:
         once per control step (default: the state the last physics step started
