@@ -2,6 +2,9 @@
 
     python benchmarks/run.py [--only NAME[,NAME]] [--out FILE] [--quick]
 
+The benchmarks in ``SLOW`` (the robustness sweep on both plants, minutes) run only when
+``--only`` names them.
+
 Each ``benchmarks/bench_*.py`` module has ``run(quick: bool) -> list[dict]``; a dict is
 one figure: ``name``, ``value``, ``unit``, and optionally ``budget`` (str, e.g.
 ">= 10" or "<= 2", in the same unit, from docs/architecture.md) and ``note``. Timing rules
@@ -25,6 +28,8 @@ import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
+#: Benchmarks that take minutes: run only when --only names them.
+SLOW = {"robustness"}
 sys.path.insert(0, str(HERE))
 
 
@@ -69,6 +74,8 @@ def main(argv: list[str] | None = None) -> int:
     names = sorted(p.stem[6:] for p in HERE.glob("bench_*.py"))
     if args.only:
         names = [n for n in names if n in args.only.split(",")]
+    else:
+        names = [n for n in names if n not in SLOW]
     rows: list[dict] = []
     for name in names:
         mod = importlib.import_module(f"bench_{name}")
