@@ -2,7 +2,8 @@
 
 The registry of controller names lives here, and only here. A name is one of
 
-- a built-in: ``pid``, ``pd-gravity``, ``computed-torque``, ``lyapunov-pd``, ``mpc``;
+- a built-in: ``pid``, ``pd-gravity``, ``computed-torque``, ``lyapunov-pd``, ``mpc``,
+  ``adaptive``;
 - a name a package registers in the entry-point group ``deltarobot.controllers``
   (``[project.entry-points."deltarobot.controllers"] my-law = "mypkg.control:MyLaw"``);
 - ``"module:Class"``, a class importable from the running Python (``sys.path``);
@@ -27,6 +28,7 @@ from typing import TYPE_CHECKING, Any, cast
 
 from ..errors import InputError
 from ..robot import DeltaRobot
+from .adaptive import Adaptive
 from .base import CompiledLaw, Controller, default_bandwidth, nominal_inertia
 from .computed_torque import ComputedTorque
 from .lyapunov_pd import LyapunovPD
@@ -36,12 +38,12 @@ from .pid import PID
 if TYPE_CHECKING:
     from .mpc import MPC
 
-__all__ = ["CONTROLLERS", "ENTRY_POINT_GROUP", "CompiledLaw", "ComputedTorque", "Controller",
-           "LyapunovPD", "MPC", "PDGravity", "PID", "controller_class", "controller_names",
-           "default_bandwidth", "make", "nominal_inertia", "option_names"]
+__all__ = ["CONTROLLERS", "ENTRY_POINT_GROUP", "Adaptive", "CompiledLaw", "ComputedTorque",
+           "Controller", "LyapunovPD", "MPC", "PDGravity", "PID", "controller_class",
+           "controller_names", "default_bandwidth", "make", "nominal_inertia", "option_names"]
 
 #: The built-in controllers' names (CLI and metrics keys), in the default order
-CONTROLLERS = ("pid", "pd-gravity", "computed-torque", "lyapunov-pd", "mpc")
+CONTROLLERS = ("pid", "pd-gravity", "computed-torque", "lyapunov-pd", "mpc", "adaptive")
 #: The entry-point group through which packages register controller names
 ENTRY_POINT_GROUP = "deltarobot.controllers"
 #: What the closed loop and the reports use of a controller class
@@ -49,7 +51,7 @@ PROTOCOL = ("name", "preview", "command", "compute", "reset", "gains", "compiled
 
 _BUILTIN: dict[str, str] = {"pid": "PID", "pd-gravity": "PDGravity",
                             "computed-torque": "ComputedTorque", "lyapunov-pd": "LyapunovPD",
-                            "mpc": "MPC"}
+                            "mpc": "MPC", "adaptive": "Adaptive"}
 
 
 def __getattr__(name: str) -> Any:

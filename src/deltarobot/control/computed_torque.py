@@ -4,11 +4,14 @@ from __future__ import annotations
 
 from typing import Any, Literal
 
+import numpy as np
+
 from ..errors import InputError
 from ..robot import DeltaRobot
 from .base import default_bandwidth
 from .classical import LawController
-from .laws import KIND_CT
+from .dob import dob_parameters, dob_reset, dob_state_size
+from .laws import CP_SIZE, CS_SIZE, KIND_CT, KIND_CT_DOB
 
 __all__ = ["ComputedTorque"]
 
@@ -32,6 +35,16 @@ class ComputedTorque(LawController):
     lead : float
         Samples by which the feed-forward leads (default 1.5: one sample of compute
         delay plus half a sample of zero-order hold; 0 for the textbook law).
+    dob : bool
+        Add the disturbance observer of :mod:`.dob` (default False): the command
+        becomes ``tau - d_hat``, with d_hat the estimated torque the model misses
+        (``n`` = h + G + the model's friction at the reference speed, as above).
+    dob_bandwidth : float, optional
+        The observer's bandwidth wd, rad/s (default: 2 wn, wn the outer loop's).
+    compute_delay : int
+        Samples between a measurement and its command reaching the drive, as the
+        closed loop's ``compute_delay`` (default 1): which past command the observer
+        takes as the torque acting now. Used only with `dob`.
     """
 
     name = "computed-torque"
@@ -40,7 +53,8 @@ class ComputedTorque(LawController):
     def __init__(self, robot: DeltaRobot, ts: float = 1e-3, *,
                  outer: Literal["pd", "pid"] = "pid", wn: float | None = None,
                  kp: Any = None, ki: Any = None, kd: Any = None, tf: float = 0.0,
-                 lead: float = 1.5) -> None:
+                 lead: float = 1.5, dob: bool = False, dob_bandwidth: float | None = None,
+                 compute_delay: int = 1) -> None:
         super().__init__(robot, ts)
         if outer not in ("pd", "pid"):
             raise InputError(f"outer = {outer!r}; valid: 'pd' or 'pid'")
@@ -53,3 +67,24 @@ class ComputedTorque(LawController):
             dkp, dki, dkd = 3 * w**2, w**3, 3 * w
         self._setup(kp if kp is not None else dkp, ki if ki is not None else dki,
                     kd if kd is not None else dkd, tf, lead=lead)
+        if not isinstance(dob, bool):
+            raise InputError(f"dob = {dob!r}; valid: true or false")
+        self.dob = dob
+        if dob:
+            self.kind = KIND_CT_DOB
+            wd = dob_bandwidth if dob_bandwidth is not None else 2 * w
+            dp = dob_parameters(wd, self.ts, self.u_max, compute_delay)
+            self.dob_bandwidth = float(wd)
+            self.compute_delay = compute_delay
+            self._cp = np.concatenate([self._cp, dp])
+            self._cs = np.zeros(CS_SIZE + dob_state_size(compute_delay))
+
+    def reset(self, theta: np.ndarray | None = None) -> None:
+        """Clear the integrator, the filter and the observer (whose drive holds the
+        model's gravity at `theta` until the first command arrives, as the loop's)."""
+        super().reset(theta)
+        if self.dob:
+            from ..dynamics import gravity
+
+            u0 = gravity(self.robot, theta) if theta is not None else np.zeros(3)
+            dob_reset(self._cp[CP_SIZE:], self._cs[CS_SIZE:], u0)

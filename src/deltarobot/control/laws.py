@@ -32,20 +32,25 @@ a compiled closed loop.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numba import njit
 
 from ..actuators import friction_joint
 from ..dynamics import ST_OK, model_terms_inlined
+from .adaptive import KIND_ADAPTIVE, adaptive_kernel
+from .dob import dob_record, dob_update
+from .window import ahead as _ahead
 
-__all__ = ["KIND_CT", "KIND_LYAPUNOV", "KIND_PDG", "KIND_PID", "law_kernel", "law_parameters"]
+__all__ = ["KIND_ADAPTIVE", "KIND_CT", "KIND_CT_DOB", "KIND_LYAPUNOV", "KIND_PDG", "KIND_PID",
+           "law_kernel", "law_parameters"]
 
 KIND_PID = 0  #: independent-joint PID (3.16), optional gravity feed-forward
 KIND_PDG = 1  #: PD plus gravity (3.19)
 KIND_CT = 2  #: computed torque with a PD or PID outer loop (3.13-3.18)
 KIND_LYAPUNOV = 3  #: Lyapunov PD with feed-forward u_d (3.22, 3.27)
+#: computed torque with a disturbance observer (:mod:`.dob`): ``cp`` continues with the
+#: observer's parameters at ``CP_SIZE``, ``cs`` with its state at ``CS_SIZE``
+KIND_CT_DOB = 4
 
 #: Offsets in the parameter vector ``cp``: the gains (3 each), then scalars.
 CP_KP, CP_KI, CP_KD = 0, 3, 6
@@ -76,25 +81,13 @@ def law_parameters(kp: np.ndarray, ki: np.ndarray, kd: np.ndarray, alpha: float,
     return cp
 
 
-@njit(cache=True, error_model="numpy", inline="always")
-def _ahead(w, lead):
-    """Row `lead` (fractional) of the window w (rows, 3), linearly interpolated, as a
-    3-tuple; the last row beyond the window."""
-    i0 = int(math.floor(lead))
-    last = w.shape[0] - 1
-    if i0 >= last:
-        return w[last, 0], w[last, 1], w[last, 2]
-    f = lead - i0
-    g = 1.0 - f
-    return (g * w[i0, 0] + f * w[i0 + 1, 0], g * w[i0, 1] + f * w[i0 + 1, 1],
-            g * w[i0, 2] + f * w[i0 + 1, 2])
-
-
 @njit(cache=True, error_model="numpy")
 def law_kernel(kind, rprm, cp, cs, theta, thetadot, qw, qdw, qddw, out):
     """Command (3,) into `out` for controller `kind` from the reference windows
     qw, qdw, qddw (rows, 3); returns 0, or a dynamics status code (ST_*) if the
     model cannot be evaluated (then `out` is not written)."""
+    if kind == KIND_ADAPTIVE:
+        return adaptive_kernel(rprm, cp, cs, theta, thetadot, qw, qdw, qddw, out)
     alpha = cp[CP_ALPHA]
     umax = cp[CP_UMAX]
     ts = cp[CP_TS]
@@ -120,7 +113,8 @@ def law_kernel(kind, rprm, cp, cs, theta, thetadot, qw, qdw, qddw, out):
         else:
             q0, q1, q2 = theta[0], theta[1], theta[2]
             w0, w1, w2 = thetadot[0], thetadot[1], thetadot[2]
-        want_h = kind == KIND_CT or kind == KIND_LYAPUNOV
+        ct = kind == KIND_CT or kind == KIND_CT_DOB
+        want_h = ct or kind == KIND_LYAPUNOV
         terms = model_terms_inlined(rprm, q0, q1, q2, w0, w1, w2, want_h)
         if terms.status != ST_OK:
             return terms.status
@@ -132,7 +126,7 @@ def law_kernel(kind, rprm, cp, cs, theta, thetadot, qw, qdw, qddw, out):
             m00, m11, m22, m01, m02, m12 = terms.mass
             vd0, vd1, vd2 = _ahead(qdw, lead)
             v0, v1, v2 = _ahead(qddw, lead)
-            if kind == KIND_CT:
+            if ct:
                 # tau = M(theta) (qdd_d + u) + h + G + tau_f(qd_d), u in 1/s^2
                 v0 += f0
                 v1 += f1
@@ -141,12 +135,24 @@ def law_kernel(kind, rprm, cp, cs, theta, thetadot, qw, qdw, qddw, out):
             else:
                 # u_d = M(q_d) qdd_d + V(q_d, qd_d) qd_d + G(q_d) + tau_f(qd_d), plus PD
                 x0, x1, x2 = f0, f1, f2
-            u0 = (m00 * v0 + m01 * v1 + m02 * v2 + h[0] + g[0]
-                  + friction_joint(rprm, vd0) + x0)
-            u1 = (m01 * v0 + m11 * v1 + m12 * v2 + h[1] + g[1]
-                  + friction_joint(rprm, vd1) + x1)
-            u2 = (m02 * v0 + m12 * v1 + m22 * v2 + h[2] + g[2]
-                  + friction_joint(rprm, vd2) + x2)
+            fr0 = friction_joint(rprm, vd0)
+            fr1 = friction_joint(rprm, vd1)
+            fr2 = friction_joint(rprm, vd2)
+            u0 = m00 * v0 + m01 * v1 + m02 * v2 + h[0] + g[0] + fr0 + x0
+            u1 = m01 * v0 + m11 * v1 + m12 * v2 + h[1] + g[1] + fr1 + x1
+            u2 = m02 * v0 + m12 * v1 + m22 * v2 + h[2] + g[2] + fr2 + x2
+            if kind == KIND_CT_DOB:
+                # subtract the observer's estimate (`out` is its buffer until written),
+                # then record the command; n is the model torque apart from M qdd
+                dp = cp[CP_SIZE:]
+                ds = cs[CS_SIZE:]
+                dob_update(dp, ds, thetadot, out)
+                u0 -= out[0]
+                u1 -= out[1]
+                u2 -= out[2]
+                out[0], out[1], out[2] = u0, u1, u2
+                dob_record(dp, ds, terms.mass, h[0] + g[0] + fr0, h[1] + g[1] + fr1,
+                           h[2] + g[2] + fr2, thetadot, out)
     u = (u0, u1, u2)
     for i in range(3):
         out[i] = u[i]
