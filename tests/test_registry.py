@@ -10,7 +10,7 @@ from deltarobot.errors import InputError
 
 
 def test_builtin_names_resolve_to_their_classes():
-    assert control.controller_names()[:5] == control.CONTROLLERS
+    assert control.controller_names()[:len(control.CONTROLLERS)] == control.CONTROLLERS
     assert control.controller_class("pid") is control.PID
     assert control.controller_class("computed-torque") is control.ComputedTorque
     assert control.controller_class("mpc").__name__ == "MPC"
