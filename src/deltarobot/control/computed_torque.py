@@ -40,7 +40,12 @@ class ComputedTorque(LawController):
         becomes ``tau - d_hat``, with d_hat the estimated torque the model misses
         (``n`` = h + G + the model's friction at the reference speed, as above).
     dob_bandwidth : float, optional
-        The observer's bandwidth wd, rad/s (default: 2 wn, wn the outer loop's).
+        The observer's bandwidth wd, rad/s (default 8 wn, wn the outer loop's: 800
+        rad/s at 1 kHz; the estimate then lags by about 1/wd + ts = 2.25 samples).
+        Measured on the pick cycle with 2.5 kg carried and 0.9 kg assumed (reduced
+        model): cart_err_max 0.155 mm at 2 wn, 0.060 mm at 8 wn; on MuJoCo's hard
+        cases (0 or 3 kg, friction scale 0.5 or 1.5, 12 bits) 16 wn was within 15 %
+        of 8 wn.
     compute_delay : int
         Samples between a measurement and its command reaching the drive, as the
         closed loop's ``compute_delay`` (default 1): which past command the observer
@@ -72,7 +77,7 @@ class ComputedTorque(LawController):
         self.dob = dob
         if dob:
             self.kind = KIND_CT_DOB
-            wd = dob_bandwidth if dob_bandwidth is not None else 2 * w
+            wd = dob_bandwidth if dob_bandwidth is not None else 8 * w
             dp = dob_parameters(wd, self.ts, self.u_max, compute_delay)
             self.dob_bandwidth = float(wd)
             self.compute_delay = compute_delay

@@ -25,6 +25,12 @@ controller knows the drive's limit ``u_max`` only for its anti-windup: integrato
 stop while the command exceeds it in the direction the error pushes (conditional
 integration).
 
+Two kinds extend the classical layouts: :data:`KIND_CT_DOB`, computed torque with the
+disturbance observer of :mod:`.dob` (its parameters after ``CP_SIZE`` in ``cp``, its
+state after ``CS_SIZE`` in ``cs``; the estimate is subtracted from the command), and
+:data:`KIND_ADAPTIVE`, the Slotine-Li law of :mod:`.adaptive` (its own layouts, the
+estimates in ``cs``).
+
 The kernel allocates nothing and evaluates the model at most once per call (the
 scalar core :func:`~deltarobot.dynamics.model_terms_inlined`): it runs every control step of
 a compiled closed loop.
@@ -38,7 +44,7 @@ from numba import njit
 from ..actuators import friction_joint
 from ..dynamics import ST_OK, model_terms_inlined
 from .adaptive import KIND_ADAPTIVE, adaptive_kernel
-from .dob import dob_record, dob_update
+from .dob import DP_DELAY, dob_record, dob_update
 from .window import ahead as _ahead
 
 __all__ = ["KIND_ADAPTIVE", "KIND_CT", "KIND_CT_DOB", "KIND_LYAPUNOV", "KIND_PDG", "KIND_PID",
@@ -85,7 +91,7 @@ def law_parameters(kp: np.ndarray, ki: np.ndarray, kd: np.ndarray, alpha: float,
 def law_kernel(kind, rprm, cp, cs, theta, thetadot, qw, qdw, qddw, out):
     """Command (3,) into `out` for controller `kind` from the reference windows
     qw, qdw, qddw (rows, 3); returns 0, or a dynamics status code (ST_*) if the
-    model cannot be evaluated (then `out` is not written)."""
+    model cannot be evaluated (then `out` is not a command)."""
     if kind == KIND_ADAPTIVE:
         return adaptive_kernel(rprm, cp, cs, theta, thetadot, qw, qdw, qddw, out)
     alpha = cp[CP_ALPHA]
@@ -151,8 +157,12 @@ def law_kernel(kind, rprm, cp, cs, theta, thetadot, qw, qdw, qddw, out):
                 u1 -= out[1]
                 u2 -= out[2]
                 out[0], out[1], out[2] = u0, u1, u2
-                dob_record(dp, ds, terms.mass, h[0] + g[0] + fr0, h[1] + g[1] + fr1,
-                           h[2] + g[2] + fr2, thetadot, out)
+                # the command acting over this sample was computed `delay` samples ago
+                # with its friction `lead` ahead: n takes the friction at that speed
+                vn0, vn1, vn2 = _ahead(qdw, max(lead - dp[DP_DELAY], 0.0))
+                dob_record(dp, ds, terms.mass, h[0] + g[0] + friction_joint(rprm, vn0),
+                           h[1] + g[1] + friction_joint(rprm, vn1),
+                           h[2] + g[2] + friction_joint(rprm, vn2), thetadot, out)
     u = (u0, u1, u2)
     for i in range(3):
         out[i] = u[i]
