@@ -10,12 +10,30 @@ Dask run's overhead over the 2 local processes, and the steady throughput (cases
 second between the first and the last stored row, start-up excluded). Best of 2 runs
 each (a full run is tens of seconds; the machine is shared). ``--quick``: 4 samples
 (20 cases), one run each.
+
+Issue 14's figures:
+
+- the case overhead: per compiled-law controller, the median wall time of a sweep case
+  (:func:`~deltarobot.sweeps.execute_case` in this process, the samples in order as a
+  worker meets them: scenario, checks, controller, ``simulate``, metrics) over the
+  median time of the case's own ``dr.simulate`` call (the same robot, controller,
+  reference and settings, built beforehand), on the example as it is (0.6 s per case);
+  budget <= 2. Wall and CPU (``time.process_time``) ratios, the CPU one being the less
+  sensitive to a shared machine;
+- the summary of a synthetic 10,000-row store (``summarize`` and ``write_summary``: the
+  PNGs, summary.html and cases.csv);
+- ``python benchmarks/bench_sweep.py --scale [--cases N] [--dask]``: the 10,000-case
+  sweep (``--cases 2000``) on 2 local processes (and on a Dask LocalCluster), its wall
+  time and the peak RSS of the parent and of the largest worker.
 """
 
 from __future__ import annotations
 
 import datetime as _dt
+import json
 import os
+import resource
+import sys
 import tempfile
 import time
 import tomllib
@@ -56,12 +74,123 @@ def _best(spec, repeat: int, **kw) -> tuple[float, float, list[dict]]:
     return wall, steady, runs[0][2]
 
 
+COMPILED_LAWS = ("pid", "pd-gravity", "computed-torque", "lyapunov-pd")
+
+
+def case_overhead(samples: int) -> list[dict]:
+    """Median case time over its own ``dr.simulate`` time, per compiled-law controller."""
+    import deltarobot as dr
+    from deltarobot.sweeps import execute_case
+
+    spec = load_sweep(EXAMPLE, cases=samples)
+    cases = [c for c in spec.iter_cases() if c.controller in COMPILED_LAWS]
+    for c in cases[:2 * len(COMPILED_LAWS)]:  # warm-up: kernels loaded, first calls
+        execute_case(spec, c)
+    wall: dict[str, list[float]] = {k: [] for k in COMPILED_LAWS}
+    cpu: dict[str, list[float]] = {k: [] for k in COMPILED_LAWS}
+    sim_wall: dict[str, list[float]] = {k: [] for k in COMPILED_LAWS}
+    sim_cpu: dict[str, list[float]] = {k: [] for k in COMPILED_LAWS}
+    for c in cases:
+        c0, w0 = time.process_time(), time.perf_counter()
+        out = execute_case(spec, c)
+        cpu[c.controller].append(time.process_time() - c0)
+        wall[c.controller].append(time.perf_counter() - w0)
+        assert out["status"] == "done", out
+        sc = spec.scenario(c)
+        run = sc.prepared
+        ctrl = sc.controller(c.controller, run.model_robot)
+        s, ctl = sc.settings, sc.settings["control"]
+        c0, w0 = time.process_time(), time.perf_counter()
+        dr.simulate(run.plant_robot, ctrl, run.trajectory, plant=s["plant"]["kind"],
+                    hold=s["trajectory"]["hold"], sensors=run.sensors,
+                    compute_delay=ctl["compute_delay"], seed=int(s["seed"]))
+        sim_cpu[c.controller].append(time.process_time() - c0)
+        sim_wall[c.controller].append(time.perf_counter() - w0)
+    rows = []
+    for k in COMPILED_LAWS:
+        w, sw = float(np.median(wall[k])), float(np.median(sim_wall[k]))
+        cp, sc_ = float(np.median(cpu[k])), float(np.median(sim_cpu[k]))
+        rows.append({"name": f"sweep case / its dr.simulate, {k} (median, wall)",
+                     "value": w / sw, "unit": "x", "budget": "<= 2",
+                     "note": f"case {w * 1e3:.2f} ms, simulate {sw * 1e3:.2f} ms; CPU "
+                             f"{cp * 1e3:.2f} / {sc_ * 1e3:.2f} ms = {cp / sc_:.2f}x; "
+                             f"{len(wall[k])} cases, load {os.getloadavg()[0]:.1f}"})
+    return rows
+
+
+def synthetic_store(folder: Path, n: int = 10_000, seed: int = 0) -> Path:
+    """A store of `n` done cases of the robustness example's shape (5 controllers,
+    random axes and metrics, a per-cycle list metric and its last cycle), written
+    through :class:`~deltarobot.sweeps.ResultStore`."""
+    from deltarobot.metrics import KEYS
+    from deltarobot.sweeps import ResultStore
+    from deltarobot.sweeps.runner import _meta
+
+    spec = load_sweep(EXAMPLE, cases=n // 5)
+    rng = np.random.default_rng(seed)
+    db = folder / "results.sqlite"
+    with ResultStore(db, spec.axis_keys, _meta(spec), commit_rows=1000,
+                     commit_seconds=60.0) as store:
+        for case in spec.iter_cases():
+            m = {k: float(rng.lognormal(-7, 1)) for k in KEYS}
+            cycles = [float(x) for x in rng.lognormal(-7, 0.5, 3)]
+            m.update(diverged=bool(rng.random() < 0.01), diverged_at=None,
+                     cycle_cart_err_max=cycles, cart_err_max_last=cycles[-1])
+            store.write(case.to_dict(), {"status": "done", "metrics": m,
+                                         "wall_time": 0.01, "worker": "h:1"})
+    return db
+
+
+def summary_render(n: int) -> list[dict]:
+    from deltarobot.sweeps import summarize, write_summary
+
+    with tempfile.TemporaryDirectory() as d:
+        t0 = time.perf_counter()
+        synthetic_store(Path(d), n)
+        t_write = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        s = summarize(d)
+        t_sum = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        files = write_summary(d)
+        t_all = time.perf_counter() - t0
+    assert len(s.rows) == n and "summary.html" in files
+    return [{"name": f"sweep summary of {n} rows: summarize", "value": t_sum, "unit": "s"},
+            {"name": f"sweep summary of {n} rows: write_summary", "value": t_all, "unit": "s",
+             "note": "read, statistics, 2 PNGs, summary.html, cases.csv"},
+            {"name": f"sweep store: {n} rows written in batches", "value": t_write,
+             "unit": "s"}]
+
+
+def scale(samples: int, dask: bool) -> dict:
+    """The robustness example at `samples` Monte-Carlo samples on 2 processes: wall time
+    and peak RSS (parent, and the largest worker that has ended)."""
+    spec = load_sweep(EXAMPLE, cases=samples)
+    out: dict = {"cases": spec.n_cases, "load_before": os.getloadavg()[0]}
+    with tempfile.TemporaryDirectory() as d:
+        t0 = time.perf_counter()
+        run = run_sweep(spec, d, jobs=2, dask="local" if dask else None)
+        out["wall_s"] = time.perf_counter() - t0
+        out["failed"] = run.failed
+        rows = read_cases(d)
+    out["stored"] = len(rows)
+    out["parent_peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    out["worker_peak_rss_mb"] = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
+    per: dict[str, list[float]] = {}
+    for r in rows:
+        per.setdefault(r["controller"], []).append(r["wall_time"] or float("nan"))
+    out["case_ms_median"] = {k: float(np.median(v)) * 1e3 for k, v in per.items()}
+    out["executor"] = run.executor
+    return out
+
+
 def run(quick: bool = False) -> list[dict]:
     samples = 4 if quick else 40
     repeat = 1 if quick else 2
     spec = _spec(samples)
     n = spec.n_cases
-    rows: list[dict] = []
+    rows: list[dict] = case_overhead(6 if quick else 40)
+    rows += summary_render(1000 if quick else 10_000)
     _once(_spec(1), jobs=1)  # warm-up: compile or load the numba cache (each worker still
     # loads it at its start, which the figures include)
     t1, s1, cases = _best(spec, repeat, jobs=1)
@@ -105,3 +234,24 @@ def run(quick: bool = False) -> list[dict]:
                  "value": tdb, "unit": "s", "note": f"overhead over local batch 5: "
                                                    f"{tdb - t5:.2f} s"})
     return rows
+
+
+if __name__ == "__main__":
+    import argparse
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--scale", action="store_true", help="the 10,000-case sweep")
+    ap.add_argument("--cases", type=int, default=2000, help="Monte-Carlo samples (x 5)")
+    ap.add_argument("--dask", action="store_true", help="on a Dask LocalCluster")
+    ap.add_argument("--overhead", action="store_true", help="the case / simulate ratios")
+    ap.add_argument("--summary", type=int, default=0, help="time the summary of N rows")
+    a = ap.parse_args()
+    if a.scale:
+        print(json.dumps(scale(a.cases, a.dask), indent=1))
+    if a.overhead:
+        for r in case_overhead(40):
+            print(f"{r['name']}: {r['value']:.2f} {r['unit']} ({r['note']})")
+    if a.summary:
+        for r in summary_render(a.summary):
+            print(f"{r['name']}: {r['value']:.2f} {r['unit']}")
+    sys.exit(0)

@@ -25,11 +25,11 @@ def scenario(**changes):
 
 @pytest.fixture(autouse=True)
 def fresh_memo():
-    memo.PREPARED.clear()
-    memo.DESIGNS.clear()
+    for m in memo.MEMOS:
+        m.clear()
     yield
-    memo.PREPARED.clear()
-    memo.DESIGNS.clear()
+    for m in memo.MEMOS:
+        m.clear()
 
 
 @pytest.mark.parametrize("name", CONTROLLERS)
@@ -79,3 +79,26 @@ def test_memo_keeps_the_most_recent():
                                                                            "cc"]
     assert len(m) == 2 and m.hits == 1 and m.misses == 3
     assert m.get("b", lambda: "new") == "new"  # evicted: the least recently used
+
+
+def test_robots_and_references_follow_what_they_depend_on():
+    a = scenario().prepared
+    b = scenario(robot={"payload": 2.0}).prepared  # another payload: the same reference
+    assert b.trajectory is a.trajectory and memo.TRAJECTORIES.hits >= 1
+    assert b.plant_robot.masses.payload == 2.0 and a.plant_robot.masses.payload == 1.0
+    assert b.model_robot == a.model_robot  # the model keeps its own 0.9 kg
+    c = scenario(trajectory={"cycle_time": 0.5}).prepared  # another reference
+    assert c.trajectory is not a.trajectory and c.trajectory.duration == pytest.approx(0.5)
+    with memo.disabled():
+        fresh = scenario(robot={"payload": 2.0}).prepared
+    assert fresh.plant_robot == b.plant_robot and fresh.model_robot == b.model_robot
+    t = np.linspace(0.0, b.trajectory.duration, 101)
+    for x, y in zip(fresh.trajectory.sample(t), b.trajectory.sample(t), strict=True):
+        np.testing.assert_array_equal(x, y)
+
+
+def test_robot_key_names_every_parameter():
+    r = scenario().plant_robot()
+    assert memo.robot_key(r) != memo.robot_key(r.with_payload(1.0 + 1e-15))
+    assert memo.robot_key(r) != memo.robot_key(r.replace(gravity=9.81 + 1e-12))
+    assert memo.robot_key(r) == memo.robot_key(r.replace(masses={}))  # same values

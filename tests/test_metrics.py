@@ -62,3 +62,41 @@ def test_settle_time():
     assert compute(r)["settle_time"] == pytest.approx(t_in, abs=1.5e-3)
     r.p = r.p_ref + [0.0, 0.0, 2e-4]  # never settles
     assert math.isnan(compute(r)["settle_time"])
+
+
+def _exhaustive(p, path):
+    """Distance from each point to every segment (numpy, no pruning): the definition."""
+    a, b = path[:-1], path[1:]
+    ab = b - a
+    pa = p[:, None, :] - a[None]
+    den = np.einsum("ij,ij->i", ab, ab)
+    s = np.where(den > 0, np.einsum("kij,ij->ki", pa, ab) / np.where(den > 0, den, 1), 0.0)
+    s = np.clip(s, 0.0, 1.0)
+    return np.linalg.norm(pa - s[..., None] * ab, axis=-1).min(axis=1)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_path_deviation_is_the_exhaustive_minimum(seed):
+    rng = np.random.default_rng(seed)
+    # a pick-and-place-like path: up, across, down and back again (legs that overlap),
+    # with rests (many coincident and zero-length segments) and 3001 vertices
+    s = np.linspace(0.0, 1.0, 3001)
+    x = 0.15 * np.clip(np.sin(2 * np.pi * s) * 1.4, -1, 1)
+    z = -0.9 + 0.025 * np.abs(np.sin(np.pi * s * 2))
+    path = np.stack([x, 0.01 * np.sin(5 * s), z], axis=-1)
+    path[1000:1100] = path[1000]  # a rest
+    t = rng.uniform(0.0, 1.0, 400)
+    p = np.stack([np.interp(t, s, path[:, j]) for j in range(3)], axis=-1)
+    p += rng.normal(0.0, [2e-4, 1e-3, 3e-3][seed], p.shape)
+    p[:5] = [[0.3, 0.3, -0.5], [0.0, 0.0, -0.9], path[0], path[-1], path[1050]]
+    # rounding only: the kernel takes the root of the smallest squared distance
+    np.testing.assert_allclose(path_deviation(p, path), _exhaustive(p, path), rtol=1e-13,
+                               atol=1e-16)
+
+
+def test_path_deviation_short_paths_and_non_finite_points():
+    path = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]])
+    p = np.array([[0.5, 2.0, 0.0], [np.nan, 0.0, 0.0], [-3.0, 0.0, 4.0]])
+    d = path_deviation(p, path)
+    assert d[0] == 2.0 and np.isnan(d[1]) and d[2] == 5.0
+    assert path_deviation(p[:1], path[:1])[0] == pytest.approx(np.hypot(0.5, 2.0))

@@ -1,9 +1,11 @@
 """Sweeps that lose nothing: a sweep killed with SIGKILL mid-run resumes to every case
-exactly once, a dying worker fails only its own case, and the Dask path on a real
-LocalCluster gives the same metrics as local processes.
+exactly once and to the metrics of an uninterrupted run, a dying worker fails only its
+own case, and the Dask path on a real LocalCluster gives the same metrics as local
+processes.
 
 References: the cases table read back with sqlite3 (ids, counts, integrity), the rows
-stored before the kill, and a run on local processes of the same sweep.
+stored before the kill, each case run again in this process, and a run on local
+processes of the same sweep.
 """
 
 from __future__ import annotations
@@ -115,6 +117,14 @@ high = 2.0
     con.close()
     after = {r["case_id"]: r["finished_at"] for r in read_cases(db)}
     assert all(after[i] == t for i, t in before.items())  # the done ones were not rerun
+    # the killed and resumed sweep holds what an uninterrupted one computes
+    spec = load_sweep(f)
+    resumed = _metrics(read_cases(db))
+    for case in spec.iter_cases():
+        ref = execute_case(spec, case)
+        assert ref["status"] == "done"
+        _same(resumed[case.case_id],
+              {k: v for k, v in ref["metrics"].items() if k not in TIMING})
 
 
 def test_dask_local_cluster_equals_in_process_runs(tmp_path):

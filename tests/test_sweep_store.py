@@ -131,3 +131,47 @@ def test_an_existing_sweep_is_never_overwritten(tmp_path):
     with pytest.raises(ConfigError, match="holds another sweep"):
         _open_store(other, db, resume=True)
     assert [r["case_id"] for r in read_cases(db)] == [0]
+
+
+def test_list_and_new_metrics_get_their_own_columns(tmp_path):
+    db = tmp_path / "results.sqlite"
+    per_cycle = {**_metrics(1e-4), "cycle_cart_err_max": [3e-4, 2e-4, 1.5e-4],
+                 "cart_err_max_last": 1.5e-4}
+    with ResultStore(db, AXES, {"name": "t"}, commit_rows=10, commit_seconds=60.0) as s:
+        s.write(_case(1, 1.0), {"status": "done", "metrics": per_cycle})
+        s.write(_case(0, 0.5), {"status": "done", "metrics": _metrics(2e-4)})
+        s.write(_case(2, 1.5), {"status": "failed", "metrics": None, "error": "E: x"})
+        # batched: nothing committed yet
+        assert sqlite3.connect(db).execute("SELECT COUNT(*) FROM cases").fetchone()[0] == 0
+    con = sqlite3.connect(db)
+    types = {r[1]: r[2] for r in con.execute("PRAGMA table_info(cases)")}
+    assert types["cycle_cart_err_max"] == "TEXT" and types["cart_err_max_last"] == "REAL"
+    rows = con.execute("SELECT case_id, cycle_cart_err_max, cart_err_max_last, cart_err_max "
+                       "FROM cases ORDER BY case_id").fetchall()
+    assert rows[0] == (0, None, None, 2e-4) and rows[2] == (2, None, None, None)
+    assert json.loads(rows[1][1]) == [3e-4, 2e-4, 1.5e-4] and rows[1][2:] == (1.5e-4, 1e-4)
+    con.close()
+    # reopened (a resumed sweep): the added columns are kept and written
+    with ResultStore(db, AXES, {"name": "t"}) as s:
+        assert s.extra == ("cycle_cart_err_max", "cart_err_max_last")
+        s.write(_case(3, 2.0), {"status": "done", "metrics": per_cycle})
+    back = read_cases(db)
+    assert [r["case_id"] for r in back] == [0, 1, 2, 3]
+    assert back[3]["metrics"]["cycle_cart_err_max"] == [3e-4, 2e-4, 1.5e-4]
+    assert json.loads(back[3]["cycle_cart_err_max"]) == [3e-4, 2e-4, 1.5e-4]
+
+
+def test_batched_commits_reach_the_disk_on_time_and_on_close(tmp_path):
+    db = tmp_path / "results.sqlite"
+    s = ResultStore(db, AXES, {"name": "t"}, commit_rows=3, commit_seconds=60.0)
+
+    def stored() -> int:
+        return sqlite3.connect(db).execute("SELECT COUNT(*) FROM cases").fetchone()[0]
+
+    for i in range(4):
+        s.write(_case(i, 0.5), {"status": "done", "metrics": _metrics(1e-4)})
+    assert stored() == 3  # the first three, in one transaction
+    assert s.status().keys() == {0, 1, 2, 3} and stored() == 4  # status() commits first
+    s.write(_case(4, 0.5), {"status": "done", "metrics": _metrics(1e-4)})
+    s.close()
+    assert stored() == 5

@@ -1,19 +1,27 @@
-"""Per-process reuse of what runs build from their settings: the prepared run (robots,
-reference, feasibility check) and the built-in controllers' designs.
+"""Per-process reuse of what runs build from their settings: the validated scenarios of
+a sweep's samples, the robots, the references, the prepared runs (robots, reference,
+feasibility check) and the controllers' designs.
 
 A sweep's worker runs many cases that share most of their settings: the five
-controllers of one Monte-Carlo sample share the robots and the reference, and cases
-that vary only the plant share the controllers' designs (an MPC's takes longer than
-its run). :class:`Memo` keeps the last few of each, keyed by exactly the settings they
-are built from (:func:`settings_key`), so a case builds only what its settings change.
-A reused controller is :meth:`~deltarobot.control.base.Controller.reset` by the closed
-loop before it runs, which gives the same run as a freshly built one (tested for every
-built-in controller); controllers of one's own are not reused.
+controllers of one Monte-Carlo sample share the scenario, the robots and the
+reference; the samples of a sweep that varies the payload share the reference (its
+geometry does not change); cases that vary only the plant share the controllers'
+designs (an MPC's takes longer than its run). Each :class:`Memo` keeps the last few
+values, keyed by exactly the settings they are built from (:func:`settings_key`), so
+a case builds only what its settings change. A reused controller is
+:meth:`~deltarobot.control.base.Controller.reset` by the closed loop before it runs,
+which gives the same run as a freshly built one (tested for every built-in
+controller); controllers of one's own are not reused. :func:`disabled` turns every
+memo off (the reference the memo's runs are tested against).
+
+The design memo is generic: any builder keyed by what its design depends on (the
+model robot, the sampling period, the options) can use :data:`DESIGNS`.
 """
 
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import json
 from collections import OrderedDict
 from collections.abc import Callable, Iterator
@@ -22,7 +30,8 @@ from typing import Any, TypeVar
 
 from .util import jsonable
 
-__all__ = ["DESIGNS", "PREPARED", "Memo", "disabled", "file_stamp", "settings_key"]
+__all__ = ["DESIGNS", "MEMOS", "PREPARED", "ROBOTS", "SCENARIOS", "TRAJECTORIES", "Memo",
+           "disabled", "file_stamp", "robot_key", "settings_key"]
 
 T = TypeVar("T")
 
@@ -67,15 +76,26 @@ class Memo:
         return len(self._values)
 
 
+#: Validated scenarios of a sweep's samples, by the sweep and the sample's values
+SCENARIOS = Memo(8)
+#: Robots (the plant's and the model's) by the settings they are built from
+ROBOTS = Memo(16)
+#: References (trajectories) by their settings and the geometry they are placed on
+TRAJECTORIES = Memo(8)
 #: Prepared runs (:class:`~deltarobot.scenario.PreparedRun`) by their settings
 PREPARED = Memo(8)
 #: Built-in controllers by their design settings
 DESIGNS = Memo(16)
+#: Every memo of this module (what :func:`disabled` turns off)
+MEMOS = (SCENARIOS, ROBOTS, TRAJECTORIES, PREPARED, DESIGNS)
 
 
 def settings_key(*parts: Any) -> str:
     """A key naming plain settings data exactly (JSON, keys sorted, NaN kept)."""
-    return json.dumps(jsonable(list(parts), nan_to_none=False), sort_keys=True)
+    try:  # plain data (the common case): no conversion pass
+        return json.dumps(list(parts), sort_keys=True)
+    except TypeError:  # numpy values and the like
+        return json.dumps(jsonable(list(parts), nan_to_none=False), sort_keys=True)
 
 
 def file_stamp(path: str | Path) -> list[Any]:
@@ -89,12 +109,22 @@ def file_stamp(path: str | Path) -> list[Any]:
     return [str(p.resolve()), st.st_size, st.st_mtime_ns]
 
 
+def robot_key(robot: Any) -> list[Any]:
+    """Names a robot exactly: the ``repr`` of each compared field of the (frozen)
+    dataclass, which spells every parameter (floats in their shortest exact form);
+    where it was read from (``source``) is left out."""
+    return [type(robot).__name__] + [repr(getattr(robot, f.name))
+                                     for f in dataclasses.fields(robot) if f.compare]
+
+
 @contextlib.contextmanager
 def disabled() -> Iterator[None]:
     """Build everything afresh inside the block (a reference for the memo's runs)."""
-    saved = PREPARED.enabled, DESIGNS.enabled
-    PREPARED.enabled = DESIGNS.enabled = False
+    saved = [m.enabled for m in MEMOS]
+    for m in MEMOS:
+        m.enabled = False
     try:
         yield
     finally:
-        PREPARED.enabled, DESIGNS.enabled = saved
+        for m, on in zip(MEMOS, saved, strict=True):
+            m.enabled = on

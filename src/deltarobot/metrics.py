@@ -30,6 +30,7 @@ import math
 from typing import Any
 
 import numpy as np
+from numba import njit
 
 __all__ = ["KEYS", "SETTLE_TOL", "TABLE", "compute", "path_deviation"]
 
@@ -60,25 +61,138 @@ TABLE: tuple[tuple[str, str, str, str, float], ...] = tuple(
         [c.strip() for c in line.split("|")] for line in _TABLE_TEXT.strip().splitlines()))
 
 
-def path_deviation(p: np.ndarray, path: np.ndarray) -> np.ndarray:
-    """Distance (n,) from each point p (n, 3) to the polyline `path` (m, 3), m."""
-    from scipy.spatial import cKDTree
+_FAN = 16  #: children of a node of the path kernel's sphere tree
+_MAX_LEVELS = 24  #: 8^23 segments: any path
 
+
+@njit(cache=True, error_model="numpy")
+def _segment_distance2(p, path, s):
+    """Squared distance from point p (3,) to segment s of `path` (path[s] - path[s + 1]),
+    m^2."""
+    a0, a1, a2 = path[s, 0], path[s, 1], path[s, 2]
+    ab0, ab1, ab2 = path[s + 1, 0] - a0, path[s + 1, 1] - a1, path[s + 1, 2] - a2
+    den = ab0 * ab0 + ab1 * ab1 + ab2 * ab2
+    u = 0.0
+    if den > 0.0:
+        u = ((p[0] - a0) * ab0 + (p[1] - a1) * ab1 + (p[2] - a2) * ab2) / den
+        u = min(max(u, 0.0), 1.0)
+    d0 = p[0] - (a0 + u * ab0)
+    d1 = p[1] - (a1 + u * ab1)
+    d2 = p[2] - (a2 + u * ab2)
+    return d0 * d0 + d1 * d1 + d2 * d2
+
+
+@njit(cache=True, error_model="numpy")
+def _sphere_tree(path, n_seg):
+    """Bounding spheres of runs of 8, 64, 512, ... segments: centres (k, 3), radii (k,)
+    and where each level starts (level l >= 1 covers 8^l segments a node; level l's
+    nodes are ``start[l - 1]:start[l]``); returns also the number of levels."""
+    counts = np.zeros(_MAX_LEVELS, np.int64)
+    n_lev = 0
+    size = 1
+    while True:
+        size *= _FAN
+        k = (n_seg + size - 1) // size
+        counts[n_lev] = k
+        n_lev += 1
+        if k <= _FAN:
+            break
+    start = np.zeros(n_lev + 1, np.int64)
+    for lev in range(n_lev):
+        start[lev + 1] = start[lev] + counts[lev]
+    centre = np.empty((start[n_lev], 3))
+    radius = np.empty(start[n_lev])
+    size = 1
+    for lev in range(n_lev):
+        size *= _FAN
+        for b in range(counts[lev]):
+            v0, v1 = b * size, min((b + 1) * size, n_seg)  # the vertices v0..v1
+            node = start[lev] + b
+            for j in range(3):
+                lo, hi = path[v0, j], path[v0, j]
+                for v in range(v0, v1 + 1):
+                    lo = min(lo, path[v, j])
+                    hi = max(hi, path[v, j])
+                centre[node, j] = 0.5 * (lo + hi)
+            r2 = 0.0
+            for v in range(v0, v1 + 1):
+                d0 = path[v, 0] - centre[node, 0]
+                d1 = path[v, 1] - centre[node, 1]
+                d2 = path[v, 2] - centre[node, 2]
+                r2 = max(r2, d0 * d0 + d1 * d1 + d2 * d2)
+            radius[node] = math.sqrt(r2)
+    return centre, radius, start, n_lev
+
+
+@njit(cache=True, error_model="numpy")
+def path_deviation_kernel(p, path, out):
+    """Write into `out` (n,) the distance from each point of `p` (n, 3) to the polyline
+    `path` (m >= 2, 3): the minimum over every segment, m.
+
+    A tree of bounding spheres over runs of 8, 64, 512, ... segments prunes the search:
+    a sphere farther than the best distance so far (with a margin far above rounding)
+    cannot hold the minimum, so the result is the exhaustive minimum. The search starts
+    from the previous point's nearest segment (the platform moves continuously)."""
+    n_seg = path.shape[0] - 1
+    centre, radius, start, n_lev = _sphere_tree(path, n_seg)
+    stack_lev = np.empty(_FAN * _MAX_LEVELS + _FAN, np.int64)
+    stack_idx = np.empty(_FAN * _MAX_LEVELS + _FAN, np.int64)
+    hint = 0
+    for i in range(p.shape[0]):
+        pi = p[i]
+        best2 = _segment_distance2(pi, path, hint)
+        best_seg = hint
+        best = math.sqrt(best2)
+        top = 0
+        for b in range(start[n_lev] - start[n_lev - 1]):
+            stack_lev[top] = n_lev - 1
+            stack_idx[top] = b
+            top += 1
+        while top > 0:
+            top -= 1
+            lev, b = stack_lev[top], stack_idx[top]
+            node = start[lev] + b
+            d0 = pi[0] - centre[node, 0]
+            d1 = pi[1] - centre[node, 1]
+            d2 = pi[2] - centre[node, 2]
+            dc = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+            r = radius[node]
+            if dc - r > best + 1e-9 * (dc + r) + 1e-15:
+                continue
+            if lev == 0:
+                for s in range(b * _FAN, min((b + 1) * _FAN, n_seg)):
+                    d = _segment_distance2(pi, path, s)
+                    if d < best2:
+                        best2 = d
+                        best_seg = s
+                        best = math.sqrt(best2)
+            else:
+                n_child = start[lev] - start[lev - 1]
+                for c in range(b * _FAN, min((b + 1) * _FAN, n_child)):
+                    stack_lev[top] = lev - 1
+                    stack_idx[top] = c
+                    top += 1
+        hint = best_seg
+        out[i] = best
+
+
+def path_deviation(p: np.ndarray, path: np.ndarray) -> np.ndarray:
+    """Distance (n,) from each point p (n, 3) to the polyline `path` (m, 3), m: the
+    exact minimum over the segments (a compiled search, :func:`path_deviation_kernel`).
+    Non-finite points give NaN."""
+    p = np.ascontiguousarray(p, dtype=np.float64)
+    path = np.ascontiguousarray(path, dtype=np.float64)
     if len(path) < 2:
         return np.linalg.norm(p - path[0], axis=-1)
-    tree = cKDTree(path)
-    _, idx = tree.query(p)
-    best = np.full(len(p), np.inf)
-    for off in (-1, 0):  # the segments on both sides of the nearest vertex
-        i0 = np.clip(idx + off, 0, len(path) - 2)
-        a, b = path[i0], path[i0 + 1]
-        ab = b - a
-        den = np.einsum("ij,ij->i", ab, ab)
-        s = np.where(den > 0, np.einsum("ij,ij->i", p - a, ab) / np.where(den > 0, den, 1), 0)
-        s = np.clip(s, 0.0, 1.0)
-        d = np.linalg.norm(p - (a + s[:, None] * ab), axis=-1)
-        best = np.minimum(best, d)
-    return best
+    out = np.full(len(p), np.nan)
+    ok = np.all(np.isfinite(p), axis=-1)
+    if np.all(ok):
+        path_deviation_kernel(p, path, out)
+    elif np.any(ok):
+        sub = np.empty(int(ok.sum()))
+        path_deviation_kernel(np.ascontiguousarray(p[ok]), path, sub)
+        out[ok] = sub
+    return out
 
 
 def compute(r: Any) -> dict[str, Any]:

@@ -51,7 +51,9 @@ registered through the ``deltarobot.controllers`` entry points, ``"module:Class"
 from __future__ import annotations
 
 import copy
+import functools
 import math
+import os
 import tomllib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -378,7 +380,14 @@ class Scenario:
 
     # -- what the run needs -------------------------------------------------------------
     def plant_robot(self) -> DeltaRobot:
-        """The true robot the plant plays, with the true payload."""
+        """The true robot the plant plays, with the true payload (built once per process
+        for the same settings: :data:`deltarobot.memo.ROBOTS`)."""
+        from .memo import ROBOTS, settings_key
+
+        key = settings_key("plant", self.source_stamps(), self.settings["robot"])
+        return ROBOTS.get(key, self._plant_robot)
+
+    def _plant_robot(self) -> DeltaRobot:
         r = self.settings["robot"]
         base = load_robot(r["preset"] if r["preset"] is not None
                           else str(self._base_dir() / r["file"]))
@@ -386,6 +395,13 @@ class Scenario:
 
     def model_robot(self) -> DeltaRobot:
         """The robot the controllers believe in (nominal payload and friction)."""
+        from .memo import ROBOTS, settings_key
+
+        key = settings_key("model", self.source_stamps(), self.settings["robot"],
+                           self.settings["model"])
+        return ROBOTS.get(key, self._model_robot)
+
+    def _model_robot(self) -> DeltaRobot:
         true = self.plant_robot()
         m = self.settings["model"]
         changes: dict[str, Any] = {}
@@ -470,7 +486,7 @@ class Scenario:
         from .memo import file_stamp
 
         base = self._base_dir()
-        out: list[Any] = [str(base.resolve())]
+        out: list[Any] = [_resolved(str(base), os.getcwd())]
         if self.settings["robot"]["file"] is not None:
             out.append(file_stamp(base / self.settings["robot"]["file"]))
         t = self.settings["trajectory"]
@@ -479,11 +495,19 @@ class Scenario:
         return out
 
     def _prepare(self) -> PreparedRun:
+        from .memo import TRAJECTORIES, settings_key
+
         true = self.plant_robot()
         model = self.model_robot()
-        traj = self.trajectory(true)
+        # a reference depends on the robot's geometry and joint limits alone (placing it,
+        # checking it is reachable, converting it to joint space), not on the payload a
+        # sweep may vary
+        key = settings_key(self.source_stamps(), self.settings["trajectory"], true.name,
+                           repr(true.geometry), repr(true.limits))
+        traj = TRAJECTORIES.get(key, lambda: self.trajectory(true))
         if self.settings["trajectory"]["check_feasible"]:
-            self._check_feasible(true, traj)
+            self._check_feasible(true, TRAJECTORIES.get(key + " joint",
+                                                        lambda: traj.to_joint(true)))
         return PreparedRun(true, model, traj, self.sensors())
 
     def _check_feasible(self, true: DeltaRobot, traj: Any) -> None:
@@ -508,14 +532,15 @@ class Scenario:
     def _design(self, name: str) -> Any:
         """Controller `name` on the prepared model; a built-in one is reused within the
         process for the same design settings (:data:`deltarobot.memo.DESIGNS`)."""
-        from .memo import DESIGNS, settings_key
+        from .memo import DESIGNS, robot_key, settings_key
 
         model = self.prepared.model_robot
         if name not in CONTROLLERS:  # one's own: built every time (its reset is its own)
             return self.controller(name, model)
         c = self.settings["control"]
-        key = settings_key(name, self.source_stamps(), self.settings["robot"],
-                           self.settings["model"], c["ts"], c["options"].get(name, {}))
+        # a design depends on the model robot, the period and the options alone (cases
+        # that vary only the plant's robot share it)
+        key = settings_key(name, robot_key(model), c["ts"], c["options"].get(name, {}))
         return DESIGNS.get(key, lambda: self.controller(name, model))
 
     def run(self, controller: str | Controller, *, progress: Any = None,
@@ -568,6 +593,13 @@ class Scenario:
         s = self.settings["sensors"]
         return SensorModel(encoder_bits=s["encoder_bits"], noise=s["noise"], delay=s["delay"],
                            velocity=s["velocity"], velocity_cutoff=s["velocity_cutoff"])
+
+
+@functools.lru_cache(maxsize=64)
+def _resolved(folder: str, cwd: str) -> str:
+    """The absolute, resolved form of a folder name relative to `cwd` (the current
+    folder; resolved once per process)."""
+    return str((Path(cwd) / folder).resolve())
 
 
 def _header_rows(path: Path) -> int:

@@ -63,9 +63,9 @@ def sweep(
                          "(failed ones run again).")] = False,
     cases: Annotated[int | None, typer.Option(
         "--cases", help="Monte-Carlo samples instead of the file's 'cases'.")] = None,
-    batch: Annotated[int, typer.Option(
-        "--batch", help="Cases per task (default 1: each stored as it finishes); more "
-                        "amortizes Dask's per-task cost.")] = 1,
+    batch: Annotated[int | None, typer.Option(
+        "--batch", help="Cases per task (default: one Monte-Carlo sample's cases, at "
+                        "least 4, at most 64); 1 stores each case as it finishes.")] = None,
     case: Annotated[int | None, typer.Option(
         "--case", help="Run this one case alone, here, and print its settings and metrics "
                        "(JSON); nothing is stored.")] = None,

@@ -2,10 +2,12 @@
 
 One code path serves both: a ``concurrent.futures.Executor`` (a
 ``ProcessPoolExecutor`` of "spawn" processes, or ``distributed.Client.get_executor()``)
-receives the cases a few at a time (tasks of ``batch`` cases, default one; at most two
-tasks per worker in flight, so a sweep of millions of cases does not queue them all),
-and the parent writes each result to the store as it comes back, committing row by
-row. Workers never touch the store.
+receives the cases a few at a time (tasks of ``batch`` cases, by default one
+Monte-Carlo sample's; at most two tasks per worker in flight, so a sweep of millions of
+cases does not queue them all), and the parent writes each result to the store as it
+comes back, committing the rows in batches (every ``COMMIT_SECONDS`` at most). Workers
+never touch the store, and nothing keeps a run's time histories: a worker returns a
+case's metrics only.
 
 Every worker runs with one BLAS/OpenMP/numba thread (``OMP_NUM_THREADS``,
 ``OPENBLAS_NUM_THREADS``, ``MKL_NUM_THREADS``, ``NUMBA_NUM_THREADS`` = 1, set in the
@@ -39,7 +41,7 @@ from ..errors import ConfigError
 from .spec import Case, SweepSpec, load_sweep
 from .store import DB_NAME, MissingExtraError, ResultStore
 
-__all__ = ["THREAD_ENV", "SweepRun", "execute_case", "run_case", "run_sweep"]
+__all__ = ["THREAD_ENV", "SweepRun", "auto_batch", "execute_case", "run_case", "run_sweep"]
 
 #: The environment every worker starts with: one thread per library.
 THREAD_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
@@ -49,6 +51,9 @@ THREAD_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THRE
 #: found done), of how many, and how many of them failed
 ProgressFn = Callable[[int, int, int], None]
 CONNECT_TIMEOUT = 30.0  #: s to reach a Dask scheduler
+#: The parent commits the stored rows in batches: at most this many rows, or this many
+#: seconds, pending (one disk sync a batch instead of one a row)
+COMMIT_ROWS, COMMIT_SECONDS = 1000, 0.5
 _log = logging.getLogger(__name__)
 
 
@@ -242,9 +247,16 @@ def _meta(spec: SweepSpec) -> dict[str, Any]:
             "created_at": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
 
 
+def auto_batch(spec: SweepSpec) -> int:
+    """The default cases per task: one Monte-Carlo sample's (``n_grid``), at least 4
+    and at most 64."""
+    return max(4, min(64, spec.n_grid))
+
+
 def _open_store(spec: SweepSpec, db: Path, resume: bool) -> ResultStore:
     fresh = not db.exists()
-    store = ResultStore(db, spec.axis_keys, _meta(spec))
+    store = ResultStore(db, spec.axis_keys, _meta(spec), commit_rows=COMMIT_ROWS,
+                        commit_seconds=COMMIT_SECONDS)
     try:
         meta = store.meta()
         if not fresh and not resume and store.status():
@@ -268,7 +280,7 @@ def _open_store(spec: SweepSpec, db: Path, resume: bool) -> ResultStore:
 def run_sweep(spec: SweepSpec | str | Path, out_dir: str | Path, *, jobs: int | None = None,
               dask: str | None = None, resume: bool = False,
               progress: ProgressFn | None = None, cases: int | None = None,
-              batch: int = 1, work: WorkFn | None = None) -> SweepRun:
+              batch: int | None = None, work: WorkFn | None = None) -> SweepRun:
     """Run every case of a sweep and store each result as it finishes.
 
     Parameters
@@ -291,12 +303,15 @@ def run_sweep(spec: SweepSpec | str | Path, out_dir: str | Path, *, jobs: int | 
         Called once at the start and after each stored case.
     cases : int, optional
         Monte-Carlo count instead of the sweep's.
-    batch : int
-        Cases per task (default 1: each case is stored as soon as it finishes). More
-        amortizes the per-task cost of a Dask cluster (milliseconds a task) over cases
-        that take tens of milliseconds, and keeps the cases of one Monte-Carlo sample
-        (one robot) in one process; a task's cases are stored when the task returns,
-        so a kill loses the cases of the tasks in flight.
+    batch : int, optional
+        Cases per task. Default :func:`auto_batch`: the cases of one Monte-Carlo sample
+        (at least 4, at most 64), which keeps a sample's cases (one robot, one
+        reference) in one process, where they share what they build (see
+        :mod:`deltarobot.memo`), and amortizes the per-task cost (a fraction of a
+        millisecond locally, milliseconds on Dask) over cases that take milliseconds.
+        A task's cases are stored when the task returns, so a kill loses the cases of
+        the tasks in flight (and the rows not yet committed: at most
+        ``COMMIT_SECONDS``); 1 stores each case as soon as it finishes.
     work : callable(spec, case) -> dict, optional
         What a worker runs for a case (default :func:`execute_case`); must be
         importable by the workers.
@@ -320,6 +335,7 @@ def run_sweep(spec: SweepSpec | str | Path, out_dir: str | Path, *, jobs: int | 
         raise ConfigError(f"= {dask!r}; valid: 'local' or a scheduler address",
                           source="--dask")
     jobs = jobs or os.cpu_count() or 1
+    batch = auto_batch(s) if batch is None else batch
     if isinstance(batch, bool) or not isinstance(batch, int) or not 1 <= batch <= 10_000:
         raise ConfigError(f"= {batch!r}; valid: a whole number in [1, 10000]", source="--batch")
     out = Path(out_dir)

@@ -260,10 +260,15 @@ class SweepSpec:
     def fingerprint(self) -> str:
         """A hash of everything that defines the cases except their count: two specs
         with the same fingerprint give the same case for the same id."""
+        known = self.__dict__.get("_fingerprint")
+        if known is not None:
+            return str(known)
         doc = {k: v for k, v in self.document.items() if k not in ("cases", "summary")}
         doc["base_settings"] = self.base.to_dict()
         text = json.dumps(jsonable(doc, nan_to_none=False), sort_keys=True)
-        return hashlib.sha256(text.encode()).hexdigest()[:16]
+        fp = hashlib.sha256(text.encode()).hexdigest()[:16]
+        object.__setattr__(self, "_fingerprint", fp)  # the fields are frozen: computed once
+        return fp
 
     # -- cases ------------------------------------------------------------------------
     def case(self, case_id: int) -> Case:
@@ -304,12 +309,25 @@ class SweepSpec:
     def scenario(self, case: Case) -> Scenario:
         """The scenario of `case`: the base with the case's values and seed, validated
         (a value the scenario rejects raises :class:`ConfigError`)."""
-        sc = self.base.with_values(_scenario_values(case.values),
-                                   source=f"{self.source} case {case.case_id}")
+        from ..memo import SCENARIOS, settings_key
+
+        source = f"{self.source} case {case.case_id}"
+        if CONTROLLERS_KEY not in case.values:
+            sc = self.base.with_values(_scenario_values(case.values), source=source)
+        else:
+            # the cases of one sample differ only in their controller (already checked
+            # against the base by load_sweep): the sample's scenario is validated once
+            # per process, and each case sets its one controller on a copy
+            others = {k: v for k, v in case.values.items() if k != CONTROLLERS_KEY}
+            sample = SCENARIOS.get(
+                settings_key(self.fingerprint(), others),
+                lambda: self.base.with_values(_scenario_values(case.values), source=source))
+            sc = dataclasses.replace(sample, settings={
+                **sample.settings,
+                "control": {**sample.settings["control"], "controllers": [case.controller]}})
         settings = dict(sc.settings)
         settings["seed"] = int(case.seed)
-        return dataclasses.replace(sc, settings=settings,
-                                   source=f"{self.source} case {case.case_id}")
+        return dataclasses.replace(sc, settings=settings, source=source)
 
 
 def _scenario_values(values: Mapping[str, Any]) -> dict[str, Any]:

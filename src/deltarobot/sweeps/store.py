@@ -20,6 +20,9 @@ case finishes:
 ``wall_time``      s, the case's wall time in its worker; ``worker``: host:pid
 ``attempts``       runs so far (a failed case is retried on resume)
 ``finished_at``    ISO 8601 UTC
+``<other metric>`` a metric a run reports beyond those keys (e.g. a per-cycle one)
+                   gets a column when it first appears: ``REAL`` for a number,
+                   ``TEXT`` (JSON) for a list or anything else
 =================  ==========================================================
 
 ``sweep``, key/value text: the sweep document and its fingerprint, the base scenario,
@@ -27,7 +30,10 @@ the package versions, the case count, when it was created.
 
 Writes use ``journal_mode = WAL`` and ``synchronous = FULL``: a committed row survives
 the process being killed (and a power cut); readers (the summary, ``sqlite3``) can open
-the file while a sweep is writing it.
+the file while a sweep is writing it. By default each :meth:`ResultStore.write` commits;
+a sweep's store (``commit_rows``, ``commit_seconds``) commits its rows in batches (one
+transaction, one disk sync a batch), so a kill loses at most the rows of the last
+fraction of a second, which a resumed sweep runs again.
 """
 
 from __future__ import annotations
@@ -37,6 +43,7 @@ import datetime as _dt
 import json
 import math
 import sqlite3
+import time
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -91,9 +98,18 @@ class ResultStore:
         The sweep's axis keys (one column each).
     meta : dict
         Written to the ``sweep`` table when the file is new.
+    commit_rows : int
+        Commit when this many rows are pending (default 1: every write commits).
+    commit_seconds : float
+        Also commit at the first write this long (s) after the last commit.
     """
 
-    def __init__(self, path: str | Path, axis_keys: Sequence[str], meta: Mapping[str, Any]):
+    def __init__(self, path: str | Path, axis_keys: Sequence[str], meta: Mapping[str, Any],
+                 *, commit_rows: int = 1, commit_seconds: float = 0.0):
+        self.commit_rows = max(1, int(commit_rows))
+        self.commit_seconds = float(commit_seconds)
+        self._pending: list[list[Any]] = []
+        self._last_commit = time.monotonic()
         self.path = Path(path)
         self.axis_keys = tuple(k for k in axis_keys if k != "control.controllers")
         self.path.parent.mkdir(parents=True, exist_ok=True)
@@ -117,12 +133,38 @@ class ResultStore:
                 self.con.execute("INSERT OR IGNORE INTO sweep VALUES (?, ?)",
                                  (k, v if isinstance(v, str) else json.dumps(jsonable(v))))
         have = [r[1] for r in self.con.execute("PRAGMA table_info(cases)")]
-        if tuple(have) != self.columns:
+        if tuple(have[:len(self.columns)]) != self.columns:
             raise ConfigError(f"the table 'cases' has the columns {have}, not those of this "
                               f"sweep ({list(self.columns)}); it holds another sweep",
                               source=str(self.path))
-        self._insert = (f"INSERT OR REPLACE INTO cases ({', '.join(map(_q, self.columns))}) "
-                        f"VALUES ({', '.join('?' * len(self.columns))})")
+        #: the columns of metrics beyond :data:`KEYS`, added as they appear
+        self.extra = tuple(have[len(self.columns):])
+        self._prepare_insert()
+
+    def _prepare_insert(self) -> None:
+        cols = (*self.columns, *self.extra)
+        self._insert = (f"INSERT OR REPLACE INTO cases ({', '.join(map(_q, cols))}) "
+                        f"VALUES ({', '.join('?' * len(cols))})")
+
+    def _add_columns(self, metrics: Mapping[str, Any]) -> None:
+        """A column for each metric of `metrics` not yet stored in one (REAL for a
+        number, TEXT for anything else)."""
+        known = set(self.columns) | set(self.extra)
+        new = [k for k in metrics if k not in known]
+        if not new:
+            return
+        self.flush()  # rows pending have the old width
+        with self.con:
+            for k in new:
+                v = metrics[k]
+                number = (isinstance(v, int | float) or hasattr(v, "item")) and not isinstance(
+                    v, bool | str)
+                kind = "REAL" if number or v is None else "TEXT"
+                if isinstance(v, bool):
+                    kind = "INTEGER"
+                self.con.execute(f"ALTER TABLE cases ADD COLUMN {_q(k)} {kind}")
+        self.extra = (*self.extra, *new)
+        self._prepare_insert()
 
     def meta(self) -> dict[str, str]:
         return dict(self.con.execute("SELECT key, value FROM sweep").fetchall())
@@ -135,12 +177,15 @@ class ResultStore:
 
     def status(self) -> dict[int, tuple[str, int]]:
         """case_id -> (status, attempts) of every stored case."""
+        self.flush()
         rows = self.con.execute("SELECT case_id, status, attempts FROM cases")
         return {int(i): (s, int(a or 0)) for i, s, a in rows}
 
     def write(self, case: Mapping[str, Any], result: Mapping[str, Any],
               attempts: int = 1) -> None:
-        """Write (or replace) one case's row and commit it.
+        """Write (or replace) one case's row; commit it (with the rows pending) when
+        ``commit_rows`` are pending or ``commit_seconds`` have passed since the last
+        commit, else at :meth:`flush` or :meth:`close`.
 
         Parameters
         ----------
@@ -165,16 +210,32 @@ class ResultStore:
         }
         for k in self.axis_keys:
             row[k] = _sql_value(values.get(k))
-        for k in KEYS:
+        self._add_columns(metrics)
+        for k in (*KEYS, *self.extra):
             row[k] = _sql_value(metrics.get(k))
-        with self.con:
-            self.con.execute(self._insert, [row.get(c) for c in self.columns])
+        self._pending.append([row.get(c) for c in (*self.columns, *self.extra)])
+        if (len(self._pending) >= self.commit_rows
+                or time.monotonic() - self._last_commit >= self.commit_seconds):
+            self.flush()
+
+    def flush(self) -> None:
+        """Commit the rows pending (one transaction)."""
+        if self._pending:
+            with self.con:
+                self.con.executemany(self._insert, self._pending)
+            self._pending.clear()
+        self._last_commit = time.monotonic()
 
     def count(self) -> dict[str, int]:
+        self.flush()
         return dict(self.con.execute("SELECT status, COUNT(*) FROM cases GROUP BY status"))
 
     def close(self) -> None:
-        self.con.close()
+        """Commit the rows pending and close the file."""
+        try:
+            self.flush()
+        finally:
+            self.con.close()
 
     def __enter__(self) -> ResultStore:
         return self

@@ -34,26 +34,35 @@ import numpy as np
 from ..util import fmt_number, jsonable
 from .store import DB_NAME, read_cases, read_meta
 
-__all__ = ["BOX_METRICS", "SweepSummary", "plot_distributions", "plot_sensitivity",
-           "summarize", "write_summary"]
+__all__ = ["BOX_METRICS", "LAST_CYCLE", "SweepSummary", "box_metrics", "plot_distributions",
+           "plot_sensitivity", "summarize", "write_summary"]
 
 #: The metrics shown as distributions (keys of ``SimResult.metrics()``).
 BOX_METRICS = ("cart_err_max", "cart_err_rms", "path_dev_max", "joint_err_max",
                "settle_time", "torque_peak", "saturation_frac", "energy")
 #: Metrics drawn on a log axis (positive and spanning decades across controllers).
-_LOG = {"cart_err_max", "cart_err_rms", "path_dev_max", "joint_err_max", "joint_err_rms"}
+_LOG = {"cart_err_max", "cart_err_rms", "path_dev_max", "joint_err_max", "joint_err_rms",
+        "cart_err_max_last"}
 _MAX_SCATTER = 20000  # points per interactive scatter plot; more are thinned evenly
 _FONT = "system-ui, -apple-system, 'Segoe UI', Roboto, 'Helvetica Neue', Arial, sans-serif"
 
 
+#: Shown with the others when the runs report it (a repeated cycle's last one).
+LAST_CYCLE = "cart_err_max_last"
+
+
 def label(key: str) -> tuple[str, float]:
     """Axis label of a metric with its unit, and the factor from SI to that unit (the
-    compare table's)."""
+    compare table's; ``NAME_last``: NAME's, of the last cycle)."""
     from ..compare import COLUMNS
 
     for k, head, scale in COLUMNS:
         if k == key:
             return head, scale
+    if key.endswith("_last"):
+        head, scale = label(key[:-len("_last")])
+        if head != key[:-len("_last")]:
+            return f"{head}, last cycle", scale
     return key, 1.0
 
 
@@ -112,11 +121,21 @@ class SweepSummary:
 
     def values(self, controller: str, key: str) -> np.ndarray:
         """The metric `key` (SI) of the done, not diverged cases of `controller`."""
-        out = [_num(r["metrics"].get(key)) for r in self.rows
-               if r["controller"] == controller and r["status"] == "done"
-               and not r["metrics"].get("diverged")]
-        a = np.asarray(out, dtype=np.float64)
+        cols = self.__dict__.setdefault("_columns", {})
+        if "" not in cols:  # which rows count, and whose they are: once
+            cols[""] = (np.array([r["controller"] for r in self.rows], dtype=object),
+                        np.array([r["status"] == "done" and not r["metrics"].get("diverged")
+                                  for r in self.rows], dtype=bool))
+        if key not in cols:  # one pass over the rows per metric
+            cols[key] = np.array([_num(r["metrics"].get(key)) for r in self.rows],
+                                 dtype=np.float64)
+        who, ok = cols[""]
+        a = cols[key][ok & (who == controller)] if len(who) else np.zeros(0)
         return a[np.isfinite(a)]
+
+    def has(self, key: str) -> bool:
+        """Whether any stored case reports metric `key`."""
+        return any(key in r["metrics"] for r in self.rows)
 
     def to_dict(self) -> dict[str, Any]:
         return jsonable({"name": self.meta.get("name"), "total": self.total,
@@ -150,6 +169,8 @@ def summarize(db: str | Path, *, metric: str | None = None,
     metric = metric or summ.get("metric", "cart_err_max")
     n_worst = worst if worst is not None else int(summ.get("worst", 10))
     numeric = [k for k in KEYS if k not in ("diverged", "diverged_at")]
+    if any(LAST_CYCLE in r["metrics"] for r in rows):
+        numeric.append(LAST_CYCLE)
     if metric not in numeric:
         raise ConfigError(f"metric = {metric!r}; valid: {', '.join(numeric)}", source=str(db),
                           key="summary.metric")
@@ -175,7 +196,7 @@ def summarize(db: str | Path, *, metric: str | None = None,
         counts[c] = {"cases": len(mine), "done": len(done), "failed": len(mine) - len(done),
                      "diverged": len(div), "unsettled": len(unsettled)}
         stats[c] = {}
-        for key in dict.fromkeys([*BOX_METRICS, metric]):
+        for key in dict.fromkeys([*box_metrics(summary), metric]):
             v = summary.values(c, key)
             stats[c][key] = ({"n": int(v.size), "min": float(v.min()),
                               "median": float(np.median(v)),
@@ -205,6 +226,15 @@ def summarize(db: str | Path, *, metric: str | None = None,
     return summary
 
 
+def box_metrics(s: SweepSummary) -> tuple[str, ...]:
+    """:data:`BOX_METRICS`, with :data:`LAST_CYCLE` after ``cart_err_max`` when the runs
+    report it."""
+    if not s.has(LAST_CYCLE):
+        return BOX_METRICS
+    i = BOX_METRICS.index("cart_err_max") + 1
+    return (*BOX_METRICS[:i], LAST_CYCLE, *BOX_METRICS[i:])
+
+
 # -- figures (matplotlib, Agg) -----------------------------------------------------------
 def _tick(s: SweepSummary, c: str) -> str:
     k = s.counts[c]
@@ -214,10 +244,12 @@ def _tick(s: SweepSummary, c: str) -> str:
     return f"{c}\n(n = {k['done'] - k['diverged']}{', ' + tail if tail else ''})"
 
 
-def plot_distributions(s: SweepSummary, metrics: Sequence[str] = BOX_METRICS) -> Any:
-    """Box plots, one per metric, one box per controller (diverged runs counted under
-    the boxes, not drawn). Returns a matplotlib Figure."""
+def plot_distributions(s: SweepSummary, metrics: Sequence[str] | None = None) -> Any:
+    """Box plots, one per metric (default :func:`box_metrics`), one box per controller
+    (diverged runs counted under the boxes, not drawn). Returns a matplotlib Figure."""
     from matplotlib.figure import Figure
+
+    metrics = box_metrics(s) if metrics is None else metrics
 
     col = colors(s.controllers)
     n = len(metrics)
@@ -342,7 +374,7 @@ def _plotly_boxes(s: SweepSummary) -> list[str]:
 
     col = colors(s.controllers)
     divs = []
-    for key in BOX_METRICS:
+    for key in box_metrics(s):
         head, scale = label(key)
         fig = go.Figure()
         for c in s.controllers:
@@ -445,11 +477,15 @@ def build_html(s: SweepSummary, figures: Sequence[Path] = ()) -> str:
 
     col = colors(s.controllers)
     metric_head, mscale = label(s.metric)
-    stat_heads = [f"{label(k)[0]} {q}" for k, q in _STAT_COLS]
+    stat_cols: tuple[tuple[str, str], ...] = _STAT_COLS
+    if s.has(LAST_CYCLE):
+        stat_cols = (*_STAT_COLS[:3], (LAST_CYCLE, "median"), (LAST_CYCLE, "p95"),
+                     *_STAT_COLS[3:])
+    stat_heads = [f"{label(k)[0]} {q}" for k, q in stat_cols]
     rows = []
     for c in s.controllers:
         k = s.counts[c]
-        cells = [fmt_number(_num(s.stats[c][key][q]), label(key)[1]) for key, q in _STAT_COLS]
+        cells = [fmt_number(_num(s.stats[c][key][q]), label(key)[1]) for key, q in stat_cols]
         rows.append({"name": c, "color": col[c], **k, "cells": cells})
     worst = []
     for w in s.worst:
