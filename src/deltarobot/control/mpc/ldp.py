@@ -50,7 +50,7 @@ from ...errors import InputError
 from ..qp import DAQP_INF, QPResult
 from . import layout as F
 from .layout import get, mat, vec
-from .working_set import R_DONE, drop_state_rows, finish_ldp
+from .working_set import FM, R_DONE, drop_state_rows, finish_ldp
 
 __all__ = ["LDP_INFEASIBLE", "LDP_ITERATION_LIMIT", "LDP_OPTIMAL", "R_LDP_FAILED",
            "R_LDP_NO_END", "LdpSolver", "ldp_workspace", "mpc_workspace", "solve_ldp",
@@ -73,8 +73,9 @@ DUAL_TOL = 1e-12
 # rows of the float work array after the n x n factor L
 _D, _LAM, _STAR, _TMP, _NORM = 0, 1, 2, 3, 4
 _N_VEC = 5
-# rows of the int work array
-_IDX, _SGN = 0, 1
+# rows of the int work array: the working rows, their sides, each row's first nonzero
+# column (the MPC's rows start at the column of their sample: leading zeros skipped)
+_IDX, _SGN, _FIRST = 0, 1, 2
 
 
 def ldp_workspace(m: int, n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -83,30 +84,30 @@ def ldp_workspace(m: int, n: int) -> tuple[np.ndarray, np.ndarray]:
     Returns
     -------
     fwork : ndarray, shape (n + 5, max(m, n)), float64
-    iwork : ndarray, shape (2, n), int64
+    iwork : ndarray, shape (3, max(m, n)), int64
     """
     if int(m) < 1 or int(n) < 1:
         raise InputError(f"ldp_workspace: m = {m!r}, n = {n!r} must be >= 1")
     w = max(int(m), int(n))
-    return np.zeros((int(n) + _N_VEC, w)), np.zeros((2, int(n)), dtype=np.int64)
+    return np.zeros((int(n) + _N_VEC, w)), np.zeros((3, w), dtype=np.int64)
 
 
-@njit(cache=True, error_model="numpy")
-def _dot_rows(G, i, j, n):
+@njit(cache=True, error_model="numpy", fastmath=FM)
+def _dot_rows(G, i, j, n, first):
     acc = 0.0
-    for c in range(n):
+    for c in range(max(first[i], first[j]), n):
         acc += G[i, c] * G[j, c]
     return acc
 
 
-@njit(cache=True, error_model="numpy")
-def _append(G, n, L, d, idx, sgn, nw, j, s, tmp, norm):
+@njit(cache=True, error_model="numpy", fastmath=FM)
+def _append(G, n, L, d, idx, sgn, nw, j, s, tmp, norm, first):
     """Append row j (side s) to L D L' of M = G_W G_W'. Returns False (nothing
     changed) if its pivot is below PIVOT_TOL of |G_j|^2 or W has n rows already: G_j
     is in the span of G_W;
     the null direction's L-part (L^-1 M_Wj) is then left in tmp[:nw]."""
     for a in range(nw):  # y = L^-1 M_Wj by forward substitution
-        acc = s * sgn[a] * _dot_rows(G, idx[a], j, n)
+        acc = s * sgn[a] * _dot_rows(G, idx[a], j, n, first)
         for b in range(a):
             acc -= L[a, b] * tmp[b]
         tmp[a] = acc
@@ -124,7 +125,7 @@ def _append(G, n, L, d, idx, sgn, nw, j, s, tmp, norm):
     return True
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath=FM)
 def _remove(L, d, idx, sgn, lam, nw, k, tmp):
     """Delete working row k from L D L' (and from idx, sgn, lam): the rows below k
     move up, their trailing block gets the rank-one update d_k l l' (l = L[k+1:, k])."""
@@ -154,7 +155,7 @@ def _remove(L, d, idx, sgn, lam, nw, k, tmp):
             L[k + r, ja] += beta * tmp[r]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath=FM)
 def _solve_dual(L, d, idx, sgn, lo, hi, nw, star):
     """star = -M^-1 h_W (h_i = s_i b_i)."""
     for a in range(nw):
@@ -172,7 +173,7 @@ def _solve_dual(L, d, idx, sgn, lo, hi, nw, star):
         star[a] = acc
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath=FM)
 def _null_direction(L, d, nw, tmp, p):
     """p[:nw] = -M_WW^-1 M_Wj from tmp = L^-1 M_Wj (left by _append): p = -L^-T D^-1 tmp."""
     for a in range(nw):
@@ -184,7 +185,7 @@ def _null_direction(L, d, nw, tmp, p):
         p[a] = acc
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath=FM)
 def solve_ldp(G, lo, hi, sense, z, lam, fwork, iwork, primal_tol, iter_limit):
     """Solve min 1/2 |z|^2 s.t. lo <= G z <= hi (warm start: `sense`).
 
@@ -224,8 +225,16 @@ def solve_ldp(G, lo, hi, sense, z, lam, fwork, iwork, primal_tol, iter_limit):
     norm = fwork[n + _NORM]
     idx = iwork[_IDX]
     sgn = iwork[_SGN]
+    first = iwork[_FIRST]
     for i in range(m):
-        norm[i] = _dot_rows(G, i, i, n)
+        c0 = 0
+        while c0 < n and G[i, c0] == 0.0:
+            c0 += 1
+        first[i] = c0
+        acc = 0.0
+        for c in range(c0, n):
+            acc += G[i, c] * G[i, c]
+        norm[i] = acc
     # the warm start
     nw = 0
     for i in range(m):
@@ -235,7 +244,7 @@ def solve_ldp(G, lo, hi, sense, z, lam, fwork, iwork, primal_tol, iter_limit):
         s = -1 if f & 2 else 1
         if (hi[i] if s > 0 else -lo[i]) >= DAQP_INF:
             continue
-        if _append(G, n, L, d, idx, sgn, nw, i, s, tmp, norm):
+        if _append(G, n, L, d, idx, sgn, nw, i, s, tmp, norm, first):
             lamw[nw] = 0.0
             nw += 1
     status = LDP_ITERATION_LIMIT
@@ -266,7 +275,7 @@ def solve_ldp(G, lo, hi, sense, z, lam, fwork, iwork, primal_tol, iter_limit):
         for a in range(nw):
             w = sgn[a] * lamw[a]
             i = idx[a]
-            for c in range(n):
+            for c in range(first[i], n):
                 z[c] -= w * G[i, c]
         # the most violated row outside W (relative to its norm)
         for i in range(m):
@@ -280,7 +289,7 @@ def solve_ldp(G, lo, hi, sense, z, lam, fwork, iwork, primal_tol, iter_limit):
             if sense[i] != 0 or norm[i] == 0.0:
                 continue
             gz = 0.0
-            for c in range(n):
+            for c in range(first[i], n):
                 gz += G[i, c] * z[c]
             nr = math.sqrt(norm[i])
             if gz - hi[i] > worst * nr:
@@ -300,7 +309,7 @@ def solve_ldp(G, lo, hi, sense, z, lam, fwork, iwork, primal_tol, iter_limit):
         lam_j = 0.0
         infeasible = False
         # a dependent row: move along the null direction until a row of W leaves
-        while not _append(G, n, L, d, idx, sgn, nw, j, sj, tmp, norm):
+        while not _append(G, n, L, d, idx, sgn, nw, j, sj, tmp, norm, first):
             _null_direction(L, d, nw, tmp, star)
             k = -1
             alpha = 0.0
@@ -421,7 +430,7 @@ def mpc_workspace(index: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray
     return (np.zeros(n), np.zeros(m)) + ldp_workspace(m, n)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath=FM)
 def solve_staged(index, reals, ints, sense, out, z, lam, fwork, iwork, primal_tol,
                  iter_limit):
     """Finish an MPC step that ``prepare`` left at R_QP with :func:`solve_ldp`: the
