@@ -24,6 +24,7 @@ from deltarobot.control.mpc.ldp import (
     LdpSolver,
     ldp_workspace,
     mpc_workspace,
+    solve_ldp,
     solve_staged,
 )
 from deltarobot.control.mpc.working_set import R_DONE, R_QP
@@ -240,3 +241,25 @@ def test_mpc_working_set_loop_matches_daqp(tight, theta0, case):
     assert fallbacks == ref.stats["fallbacks"]
     if case == "infeasible-speed":
         assert fallbacks >= 1
+
+
+def test_a_small_int_work_array_gives_the_same_solution():
+    """An int work array of (2, n) (no room for the leading-zero table) solves the
+    same problems to round-off: the zero columns it does not skip add nothing."""
+    rng = np.random.default_rng(13)
+    for _ in range(40):
+        m, n = 30, 10
+        G, lo, hi = _random_ldp(rng, m, n)
+        G[: m // 2, : n // 2] = 0.0
+        fw, iw = ldp_workspace(m, n)
+        sense = np.zeros(m, dtype=np.intc)
+        z, lam = np.zeros(n), np.zeros(m)
+        st, it = solve_ldp(G, lo, hi, sense, z, lam, fw, iw, 1e-10, 2000)
+        iw2 = np.zeros((2, n), dtype=np.int64)
+        sense2 = np.zeros(m, dtype=np.intc)
+        z2, lam2 = np.zeros(n), np.zeros(m)
+        st2, it2 = solve_ldp(G, lo, hi, sense2, z2, lam2, fw, iw2, 1e-10, 2000)
+        assert st == st2
+        if st == LDP_OPTIMAL:
+            assert it == it2 and np.array_equal(sense, sense2)
+            assert np.allclose(z, z2, rtol=0, atol=1e-12 * max(1.0, np.abs(z).max()))

@@ -92,22 +92,28 @@ def ldp_workspace(m: int, n: int) -> tuple[np.ndarray, np.ndarray]:
     return np.zeros((int(n) + _N_VEC, w)), np.zeros((3, w), dtype=np.int64)
 
 
+@njit(cache=True, inline="always")
+def _first(first, skip, i):
+    """Row i's first nonzero column (0 without room for the table in iwork)."""
+    return first[i] if skip else 0
+
+
 @njit(cache=True, error_model="numpy", fastmath=FM)
-def _dot_rows(G, i, j, n, first):
+def _dot_rows(G, i, j, n, first, skip):
     acc = 0.0
-    for c in range(max(first[i], first[j]), n):
+    for c in range(max(_first(first, skip, i), _first(first, skip, j)), n):
         acc += G[i, c] * G[j, c]
     return acc
 
 
 @njit(cache=True, error_model="numpy", fastmath=FM)
-def _append(G, n, L, d, idx, sgn, nw, j, s, tmp, norm, first):
+def _append(G, n, L, d, idx, sgn, nw, j, s, tmp, norm, first, skip):
     """Append row j (side s) to L D L' of M = G_W G_W'. Returns False (nothing
     changed) if its pivot is below PIVOT_TOL of |G_j|^2 or W has n rows already: G_j
     is in the span of G_W;
     the null direction's L-part (L^-1 M_Wj) is then left in tmp[:nw]."""
     for a in range(nw):  # y = L^-1 M_Wj by forward substitution
-        acc = s * sgn[a] * _dot_rows(G, idx[a], j, n, first)
+        acc = s * sgn[a] * _dot_rows(G, idx[a], j, n, first, skip)
         for b in range(a):
             acc -= L[a, b] * tmp[b]
         tmp[a] = acc
@@ -203,7 +209,8 @@ def solve_ldp(G, lo, hi, sense, z, lam, fwork, iwork, primal_tol, iter_limit):
     lam : ndarray (m,)
         Out: the multipliers (> 0 upper bound active, < 0 lower; 0 inactive).
     fwork, iwork : ndarray
-        From :func:`ldp_workspace` (m and n at least those of G).
+        From :func:`ldp_workspace` (m and n at least those of G). An iwork of only
+        (2, n) also works, without skipping the rows' leading zeros.
     primal_tol : float
         A row counts as satisfied when its violation is at most primal_tol |G_i|.
     iter_limit : int
@@ -225,12 +232,16 @@ def solve_ldp(G, lo, hi, sense, z, lam, fwork, iwork, primal_tol, iter_limit):
     norm = fwork[n + _NORM]
     idx = iwork[_IDX]
     sgn = iwork[_SGN]
-    first = iwork[_FIRST]
+    # an int work array of 2 x n rows only (no room for the first-column table):
+    # every row is taken from column 0
+    skip = iwork.shape[0] > _FIRST and iwork.shape[1] >= m
+    first = iwork[_FIRST] if skip else iwork[_IDX]
     for i in range(m):
         c0 = 0
-        while c0 < n and G[i, c0] == 0.0:
-            c0 += 1
-        first[i] = c0
+        if skip:
+            while c0 < n and G[i, c0] == 0.0:
+                c0 += 1
+            first[i] = c0
         acc = 0.0
         for c in range(c0, n):
             acc += G[i, c] * G[i, c]
@@ -244,7 +255,7 @@ def solve_ldp(G, lo, hi, sense, z, lam, fwork, iwork, primal_tol, iter_limit):
         s = -1 if f & 2 else 1
         if (hi[i] if s > 0 else -lo[i]) >= DAQP_INF:
             continue
-        if _append(G, n, L, d, idx, sgn, nw, i, s, tmp, norm, first):
+        if _append(G, n, L, d, idx, sgn, nw, i, s, tmp, norm, first, skip):
             lamw[nw] = 0.0
             nw += 1
     status = LDP_ITERATION_LIMIT
@@ -275,7 +286,7 @@ def solve_ldp(G, lo, hi, sense, z, lam, fwork, iwork, primal_tol, iter_limit):
         for a in range(nw):
             w = sgn[a] * lamw[a]
             i = idx[a]
-            for c in range(first[i], n):
+            for c in range(_first(first, skip, i), n):
                 z[c] -= w * G[i, c]
         # the most violated row outside W (relative to its norm)
         for i in range(m):
@@ -289,7 +300,7 @@ def solve_ldp(G, lo, hi, sense, z, lam, fwork, iwork, primal_tol, iter_limit):
             if sense[i] != 0 or norm[i] == 0.0:
                 continue
             gz = 0.0
-            for c in range(first[i], n):
+            for c in range(_first(first, skip, i), n):
                 gz += G[i, c] * z[c]
             nr = math.sqrt(norm[i])
             if gz - hi[i] > worst * nr:
@@ -309,7 +320,7 @@ def solve_ldp(G, lo, hi, sense, z, lam, fwork, iwork, primal_tol, iter_limit):
         lam_j = 0.0
         infeasible = False
         # a dependent row: move along the null direction until a row of W leaves
-        while not _append(G, n, L, d, idx, sgn, nw, j, sj, tmp, norm, first):
+        while not _append(G, n, L, d, idx, sgn, nw, j, sj, tmp, norm, first, skip):
             _null_direction(L, d, nw, tmp, star)
             k = -1
             alpha = 0.0
