@@ -8,8 +8,11 @@ recorded (its staged rows, bounds and warm-start working set) and then solved ag
 by each solver from the same warm start:
 
 * ``ldp (compiled loop)``: solve_ldp called from a numba loop over the recorded
-  problems (no Python per call), per solve, best of 5;
+  problems (no Python per call), per solve, best of 5 passes in the process' CPU
+  time;
 * ``ldp (from Python)``: through :class:`LdpSolver` (numba dispatch per call);
+* ``ldp in C (loop)``: the generated C solver (codegen/ldp_c.py, gcc -O2) in a C loop
+  over the recorded problems, one ctypes call per pass, best of 5 passes, per solve;
 * ``DAQP (internal)``: DAQP's own ``solve_time`` (C, its setup and Python call
   excluded); ``DAQP (from Python)``: the whole ``DaqpLDP.solve`` as the MPC calls it.
 
@@ -20,7 +23,12 @@ Median and p99 over the solves; the agreement is the largest difference of z.
 
 from __future__ import annotations
 
+import ctypes
+import shutil
+import subprocess
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 from bench_mpc import TS, _record, _reference
@@ -28,6 +36,8 @@ from numba import njit
 
 import deltarobot as dr
 from deltarobot import dynamics
+from deltarobot.codegen.buildfiles import CFLAGS
+from deltarobot.codegen.ldp_c import write_ldp
 from deltarobot.control.mpc import MPC
 from deltarobot.control.mpc.ldp import LdpSolver, ldp_workspace, solve_ldp
 from deltarobot.control.qp import DaqpLDP
@@ -67,6 +77,63 @@ def _loop(Gs, los, his, senses, sizes, n, z, lam, fw, iw, sense):
     return it
 
 
+_C_LOOP = r"""
+#include "dr_ldp.h"
+int dr_ldp_loop(int count, const int *sizes, int mmax, const double *Gs, const double *los,
+                const double *his, const int *senses, int *sense, double *z, double *lam,
+                dr_ldp_work_t *w)
+{
+    int p, i, it, total = 0;
+    for (p = 0; p < count; ++p) {
+        const int b = sizes[p];
+        for (i = 0; i < b; ++i) {
+            sense[i] = senses[p * mmax + i];
+        }
+        dr_ldp_solve(b, Gs + (long)p * mmax * DR_LDP_N, los + (long)p * mmax,
+                     his + (long)p * mmax, sense, z + (long)p * DR_LDP_N, lam, w, 1e-10, 2000,
+                     &it);
+        total += it;
+    }
+    return total;
+}
+"""
+
+
+def _c_loop_time(Gs: np.ndarray, los: np.ndarray, his: np.ndarray, senses: np.ndarray,
+                 sizes: np.ndarray) -> tuple[float, np.ndarray] | None:
+    """Per-solve time (s) of the generated C over all problems, and its z (count, n)."""
+    if shutil.which("gcc") is None:
+        return None
+    count, mmax, n = Gs.shape
+    with tempfile.TemporaryDirectory() as tmp:
+        _, c = write_ldp(tmp, n, mmax)
+        loop = Path(tmp) / "loop.c"
+        loop.write_text(_C_LOOP)
+        so = Path(tmp) / "libldp.so"
+        subprocess.run(["gcc", *CFLAGS.split(), "-fPIC", "-shared", str(c), str(loop), "-o",
+                        str(so), "-lm"], check=True, capture_output=True)
+        lib = ctypes.CDLL(str(so))
+        D = ctypes.POINTER(ctypes.c_double)
+        Ip = ctypes.POINTER(ctypes.c_int)
+        sz = np.ascontiguousarray(sizes, dtype=np.intc)
+        se = np.ascontiguousarray(senses, dtype=np.intc)
+        sense = np.zeros(mmax, dtype=np.intc)
+        z = np.zeros((count, n))
+        lam = np.zeros(mmax)
+        work = ctypes.create_string_buffer(8 * (n * n + 5 * n + 2 * mmax) + 64)
+        args = (ctypes.c_int(count), sz.ctypes.data_as(Ip), ctypes.c_int(mmax),
+                Gs.ctypes.data_as(D), los.ctypes.data_as(D), his.ctypes.data_as(D),
+                se.ctypes.data_as(Ip), sense.ctypes.data_as(Ip), z.ctypes.data_as(D),
+                lam.ctypes.data_as(D), work)
+        lib.dr_ldp_loop(*args)
+        best = np.inf
+        for _ in range(REPEAT):
+            t0 = time.process_time()
+            lib.dr_ldp_loop(*args)
+            best = min(best, time.process_time() - t0)
+        return best / count, z
+
+
 def _case(label: str, probs: list) -> list[dict]:
     count = len(probs)
     n = probs[0][0].shape[1]
@@ -85,11 +152,12 @@ def _case(label: str, probs: list) -> list[dict]:
     sense = np.zeros(mmax, dtype=np.intc)
     _loop(Gs, los, his, senses, sizes, n, z, lam, fw, iw, sense)  # compile / warm
     best = np.inf
-    for _ in range(REPEAT):
-        t0 = time.perf_counter()
+    for _ in range(REPEAT):  # CPU time of the process, as the C loop's
+        t0 = time.process_time()
         _loop(Gs, los, his, senses, sizes, n, z, lam, fw, iw, sense)
-        best = min(best, time.perf_counter() - t0)
+        best = min(best, time.process_time() - t0)
     per_loop = best / count * 1e6
+    in_c = _c_loop_time(Gs, los, his, senses, sizes)
 
     ours_py = np.full(count, np.inf)
     daqp_py = np.full(count, np.inf)
@@ -122,6 +190,11 @@ def _case(label: str, probs: list) -> list[dict]:
     name = f"LDP solve, MPC N={N}, {label}"
     rows = [{"name": f"{name}: ldp (compiled loop), mean", "value": per_loop, "unit": "us",
              "note": note}]
+    if in_c is not None:
+        rows.append({"name": f"{name}: ldp in C (loop), mean", "value": in_c[0] * 1e6,
+                     "unit": "us"})
+        rows.append({"name": f"{name}: max |z_C - z_numba|", "value":
+                     float(np.abs(in_c[1] - z).max()), "unit": "", "budget": "<= 1e-9"})
     for what, arr in (("ldp (from Python)", ours_py), ("DAQP (internal)", daqp_in),
                       ("DAQP (from Python)", daqp_py)):
         us = arr * 1e6
