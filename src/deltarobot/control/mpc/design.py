@@ -11,6 +11,12 @@
 * the sizes of the DAQP workspaces (:func:`workspace_sizes`);
 
 and :func:`design`, which runs them in order for validated options (:class:`Design`).
+A design depends only on its arguments (the robot only through the linearized
+model), so :func:`design` keeps the recent ones within the process
+(:data:`DESIGN_CACHE`, keyed by every argument; its arrays are read-only): the many
+MPCs of a sweep, whose cases change the plant or the model's friction but not the
+design, are built from one. It is off while :data:`deltarobot.memo.DESIGNS` is
+(:func:`deltarobot.memo.disabled`).
 """
 
 from __future__ import annotations
@@ -24,11 +30,12 @@ import scipy.linalg as sla
 
 from ...errors import InputError
 from ...linearize import discretize
+from ...memo import DESIGNS, Memo, settings_key
 from ...robot import DeltaRobot
 from .layout import ND, NX
 
-__all__ = ["Design", "condense", "design", "double_integrator", "kalman_gain",
-           "linear_model", "lqr_terminal", "workspace_sizes"]
+__all__ = ["DESIGN_CACHE", "Design", "condense", "design", "double_integrator", "kalman_gain",
+           "build_design", "linear_model", "lqr_terminal", "workspace_sizes"]
 
 
 def double_integrator(ts: float) -> tuple[np.ndarray, np.ndarray]:
@@ -246,11 +253,43 @@ class Design:
     linear: dict[str, np.ndarray] = field(default_factory=dict)
 
 
+#: The recent designs by their arguments (see the module doc)
+DESIGN_CACHE = Memo(16)
+
+
 def design(robot: DeltaRobot, ts: float, *, horizon: int, theta_op: np.ndarray | None,
            q: np.ndarray, r: np.ndarray, du_weight: np.ndarray, offset_free: bool,
            meas_std: tuple[float, float], estimator_bandwidth: float,
            describe: Callable[[], str] | None = None) -> Design:
-    """The design for validated options.
+    """The design for validated options, from :data:`DESIGN_CACHE` when it holds one
+    for the same arguments (:func:`build_design` otherwise; same parameters)."""
+    def build() -> Design:
+        return build_design(robot, ts, horizon=horizon, theta_op=theta_op, q=q, r=r,
+                            du_weight=du_weight, offset_free=offset_free, meas_std=meas_std,
+                            estimator_bandwidth=estimator_bandwidth, describe=describe)
+
+    if not DESIGNS.enabled:
+        return build()
+    key = settings_key("mpc-design", robot.to_dict() if theta_op is not None else None,
+                       float(ts), int(horizon), theta_op, q, r, du_weight, bool(offset_free),
+                       [float(v) for v in meas_std], float(estimator_bandwidth))
+    return DESIGN_CACHE.get(key, lambda: _frozen(build()))
+
+
+def _frozen(des: Design) -> Design:
+    """`des` with every array read-only (a cached design is shared)."""
+    for v in vars(des).values():
+        for a in (v.values() if isinstance(v, dict) else (v,)):
+            if isinstance(a, np.ndarray):
+                a.setflags(write=False)
+    return des
+
+
+def build_design(robot: DeltaRobot, ts: float, *, horizon: int, theta_op: np.ndarray | None,
+                 q: np.ndarray, r: np.ndarray, du_weight: np.ndarray, offset_free: bool,
+                 meas_std: tuple[float, float], estimator_bandwidth: float,
+                 describe: Callable[[], str] | None = None) -> Design:
+    """The design for validated options, computed.
 
     Parameters
     ----------
