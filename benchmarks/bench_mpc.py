@@ -17,7 +17,9 @@ stretches). The loop has one sample of compute delay, as dr.simulate, and the MP
 default delay = 1 model. "active" counts the steps whose unconstrained optimum
 violated a bound somewhere in the horizon (a QP was solved).
 Exactness: the same sequence through the OSQP variant (sparse formulation, polished),
-max relative difference of the commands over the QP steps.
+max relative difference of the commands over the QP steps. Each case runs with DAQP
+(called from Python) and with the own LDP solver (``solver="ldp"``: the whole step,
+QPs included, one compiled call).
 """
 
 from __future__ import annotations
@@ -159,11 +161,14 @@ def run(quick: bool = False) -> list[dict]:
     lim = f"{model.torque_max:.0f} N m limit"
     rows: list[dict] = []
     for N in ((20,) if quick else (10, 20, 30)):
-        rows += _case(f"0.40 s cycle, {lim}", model, plant_robot, N, n, N == 20, False)
-        rows += _case(f"0.32 s cycle, {lim}", model, plant_robot, N, n, N == 20, True,
-                      cycle=0.32)
-        rows += _case(f"0.40 s cycle, {tight.torque_max:g} N m limit (0.8 x peak)", tight,
-                      plant_robot, N, n, False, True)
+        # DAQP (from Python) and the own LDP solver (the whole step one compiled call)
+        for solver in ("daqp", "ldp"):
+            rows += _case(f"0.40 s cycle, {lim}", model, plant_robot, N, n, N == 20, False,
+                          solver=solver)
+            rows += _case(f"0.32 s cycle, {lim}", model, plant_robot, N, n, N == 20, True,
+                          cycle=0.32, solver=solver)
+            rows += _case(f"0.40 s cycle, {tight.torque_max:g} N m limit (0.8 x peak)",
+                          tight, plant_robot, N, n, False, True, solver=solver)
     if not quick:
         rows += _case(f"0.32 s cycle, {lim}", model, plant_robot, 20, n, False, False,
                       cycle=0.32, model="linearized")

@@ -255,15 +255,17 @@ def _reference_qp(A, B, Q, R, P, N, x0, r, uref, T, t, umax):
     return (S @ res.x)[:nu * N].reshape(N, nu)
 
 
-def test_constrained_fl_respects_torque_box_and_matches_second_solver(robot, tight, theta0):
+@pytest.mark.parametrize("solver", ["daqp", "ldp"])
+def test_constrained_fl_respects_torque_box_and_matches_second_solver(robot, tight, theta0,
+                                                                      solver):
     """A step that saturates (150 N m limit): every predicted torque tau_k = M v_k + n
     (M, n from deltarobot.dynamics) stays in the box, the command equals M v_0 + n, the
     solution satisfies the KKT conditions, and it equals a sparse QP built here and
-    solved by OSQP (polished) to 1e-8."""
+    solved by OSQP (polished) to 1e-8; with DAQP and with the own LDP solver."""
     N = 20
     umax = tight.torque_max
     ctrl = MPC(tight, horizon=N, q=Q2, r=R1, offset_free=False, friction_feedforward=False,
-               delay=0)
+               delay=0, solver=solver)
     A, B = _zoh_double_integrator(TS)
     Q = np.diag([Q2[0]] * 3 + [Q2[1]] * 3)
     R = R1 * np.eye(3)
@@ -361,15 +363,17 @@ def test_constrained_linearized_matches_second_solver(robot, tight, theta0):
     assert checked >= 2
 
 
-def test_osqp_solver_matches_daqp_with_rate_and_state_bounds(tight, theta0):
-    """The sparse OSQP formulation (solver='osqp') and the condensed DAQP one give the
-    same commands, with the torque box, a torque-rate limit and a speed bound active."""
+@pytest.mark.parametrize("other", ["osqp", "ldp"])
+def test_osqp_solver_matches_daqp_with_rate_and_state_bounds(tight, theta0, other):
+    """The sparse OSQP formulation (solver='osqp') and the condensed one solved by the
+    own LDP solver (solver='ldp') give the commands of the condensed DAQP one, with the
+    torque box, a torque-rate limit and a speed bound active."""
     N = 10
     rate = np.array([20_000.0, 15_000.0, 25_000.0])  # N m/s, per joint
     kw = dict(horizon=N, du_max=rate, delay=0,
               state_bounds=([-np.inf] * 3 + [-1.5] * 3, [np.inf] * 3 + [1.5] * 3))
     a = MPC(tight, solver="daqp", **kw)
-    b = MPC(tight, solver="osqp", **kw)
+    b = MPC(tight, solver=other, **kw)
     plant = ModelPlant(tight)
     plant.reset(theta0)
     a.reset(theta0)
@@ -416,7 +420,7 @@ def test_state_bound_holds_in_prediction(tight, theta0):
     assert 0.9 * wmax < peak < 1.1 * wmax  # the bound shaped the motion
 
 
-@pytest.mark.parametrize("solver", ["daqp", "osqp"])
+@pytest.mark.parametrize("solver", ["daqp", "osqp", "ldp"])
 def test_infeasible_state_bound_falls_back_to_the_torque_box(tight, theta0, solver):
     """Moving at 3 rad/s with a 0.5 rad/s speed bound: no torque in the box slows the
     joints enough by the next sample, so the QP is infeasible; the sample is solved

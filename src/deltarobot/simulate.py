@@ -38,6 +38,7 @@ from numba import njit
 from . import kinematics
 from .control.base import CompiledLaw, Controller
 from .control.laws import law_kernel
+from .control.mpc.step import KIND_MPC, mpc_step
 from .dynamics import gravity
 from .errors import DeltaError, InputError
 from .kinematics import fk_kernel
@@ -355,11 +356,12 @@ def _run_python(plant: Plant, ctrl: Controller, sensor: Sensor, refs: Refs,
 
 
 @njit(cache=True, error_model="numpy")
-def _compiled_loop(kind, mprm, cp, cs, pprm, opts, x, pout, sp, ss, q_ref, qd_ref, qdd_ref,
-                   w, ring, u0, ts, n, div_rad, l_theta, l_thetadot, l_tm, l_tdm, l_u, l_tau,
-                   l_sat, l_p):
-    """The steps of :func:`_run_python`, with the plant's step kernel and the law kernel
-    (logs in :attr:`LoopLogs.KERNEL_ORDER`)."""
+def _compiled_loop(kind, mprm, cp, cs, mi, mints, mflags, pprm, opts, x, pout, sp, ss, q_ref,
+                   qd_ref, qdd_ref, w, ring, u0, ts, n, div_rad, l_theta, l_thetadot, l_tm,
+                   l_tdm, l_u, l_tau, l_sat, l_p):
+    """The steps of :func:`_run_python`, with the plant's step kernel and the law kernel,
+    or the MPC's step for kind KIND_MPC (on its buffers cs, mi, mints, mflags; logs in
+    :attr:`LoopLogs.KERNEL_ORDER`)."""
     applied = np.empty(3)
     cmd = np.empty(3)
     for k in range(n):
@@ -369,8 +371,12 @@ def _compiled_loop(kind, mprm, cp, cs, pprm, opts, x, pout, sp, ss, q_ref, qd_re
         if not state_ok_kernel(l_theta[k], q_ref[k], div_rad):
             return _DIVERGED, k
         sensor_kernel(sp, ss, l_theta[k], l_tm[k], l_tdm[k])
-        st = law_kernel(kind, mprm, cp, cs, l_tm[k], l_tdm[k], q_ref[k:k + w],
-                        qd_ref[k:k + w], qdd_ref[k:k + w], cmd)
+        if kind == KIND_MPC:
+            st = mpc_step(mprm, mi, cs, mints, mflags, l_tm[k], l_tdm[k], q_ref[k:k + w],
+                          qd_ref[k:k + w], qdd_ref[k:k + w], cmd)
+        else:
+            st = law_kernel(kind, mprm, cp, cs, l_tm[k], l_tdm[k], q_ref[k:k + w],
+                            qd_ref[k:k + w], qdd_ref[k:k + w], cmd)
         if st != 0:
             return _CONTROLLER_FAILED, k
         l_u[k] = cmd
@@ -388,12 +394,20 @@ def _run_compiled(plant: Any, ka: Any, law: CompiledLaw, preview: int, sensor: S
                   refs: Refs, delay: CommandDelay, ts: float, n: int,
                   logs: LoopLogs) -> tuple[LoopStatus, int]:
     sp, ss = sensor.kernel_args
-    st, k = _compiled_loop(law.kind, law.model, law.params, law.state, ka.prm, ka.opts,
-                           ka.x, ka.out, sp, ss, *refs, preview + 1, delay.ring,
-                           delay.u0, ts, n, DIVERGENCE_RAD, *logs.kernel_arrays())
+    mpc: tuple[Any, ...] = _NO_MPC
+    if law.kind == KIND_MPC:
+        mpc = (law.offsets, law.ints, law.flags)
+    mi, mints, mflags = mpc
+    st, k = _compiled_loop(law.kind, law.model, law.params, law.state, mi, mints, mflags,
+                           ka.prm, ka.opts, ka.x, ka.out, sp, ss, *refs, preview + 1,
+                           delay.ring, delay.u0, ts, n, DIVERGENCE_RAD, *logs.kernel_arrays())
     plant.time += int(k) * ts  # the kernel advanced the shared state, not the clock
     return LoopStatus(int(st)), int(k)
 
+
+# the MPC buffers' argument types for the other laws (never read)
+_NO_MPC = (np.zeros((1, 3), dtype=np.int64), np.zeros(1, dtype=np.int64),
+           np.zeros(1, dtype=np.intc))
 
 _REPLAY_MAX = 100  # timed steps: the laws do the same work every step
 
@@ -402,12 +416,14 @@ def _replay_timing(ctrl: Controller, law: CompiledLaw, logs: LoopLogs, refs: Ref
                    m: int) -> np.ndarray:
     """Controller compute time per step, s, measured by calling it from Python on the
     logged measurements (at up to _REPLAY_MAX evenly spaced steps; NaN elsewhere).
-    The laws do the same work every step, so a sample gives the distribution; the
-    law's state is restored afterwards."""
+    The classical laws do the same work every step, so a sample gives the
+    distribution; the MPC's sampled steps run from the state its run left (whether a
+    QP is solved, and how long it takes, follows the measurement, not the run's
+    history). The law's state is restored afterwards; a step that raises is NaN."""
     q_ref, qd_ref, qdd_ref = refs
     out = np.full(m, np.nan)
     idx = np.unique(np.linspace(0, m - 1, min(m, _REPLAY_MAX)).astype(int))
-    saved = law.state.copy()
+    saved = [a.copy() for a in law.mutable()]
     clock = time.perf_counter_ns
     w = ctrl.preview + 1
     try:
@@ -416,8 +432,12 @@ def _replay_timing(ctrl: Controller, law: CompiledLaw, logs: LoopLogs, refs: Ref
             tdm = logs.thetadot_meas[k]
             qr, qdr, qddr = q_ref[k:k + w], qd_ref[k:k + w], qdd_ref[k:k + w]
             c0 = clock()
-            ctrl.compute(tm, tdm, qr, qdr, qddr)
+            try:
+                ctrl.compute(tm, tdm, qr, qdr, qddr)
+            except DeltaError:
+                continue
             out[k] = (clock() - c0) * 1e-9
     finally:
-        law.state[:] = saved
+        for a, v in zip(law.mutable(), saved, strict=True):
+            a[...] = v
     return out

@@ -35,25 +35,39 @@ CommandKind = Literal["torque", "voltage"]
 
 class CompiledLaw(NamedTuple):
     """A controller's law in the form a compiled closed loop evaluates without Python:
-    the arguments of :func:`~deltarobot.control.laws.law_kernel`.
+    the arguments of :func:`~deltarobot.control.laws.law_kernel`, or of the MPC's
+    step :func:`~deltarobot.control.mpc.step.mpc_step` (kind
+    :data:`~deltarobot.control.mpc.step.KIND_MPC`).
 
     Attributes
     ----------
     kind : int
-        The law (``KIND_*`` of :mod:`~deltarobot.control.laws`).
+        The law (``KIND_*`` of :mod:`~deltarobot.control.laws`, or ``KIND_MPC``).
     model : (P,) float array
         The packed parameters of the controller's robot model (``robot.packed``).
     params : float array
         The law's parameters (gains, filter, limits), read only.
     state : float array
         The law's state (integrators, filters), updated in place by every step; the
-        same array the controller's :meth:`~Controller.compute` updates.
+        same array the controller's :meth:`~Controller.compute` updates. For the
+        MPC: its real buffer.
+    offsets, ints, flags : array, optional
+        The MPC's buffer index (int64, 2-D), int buffer (int64; updated in place)
+        and solver warm-start flags (intc; updated in place); None for the other
+        laws.
     """
 
     kind: int
     model: np.ndarray
     params: np.ndarray
     state: np.ndarray
+    offsets: np.ndarray | None = None
+    ints: np.ndarray | None = None
+    flags: np.ndarray | None = None
+
+    def mutable(self) -> tuple[np.ndarray, ...]:
+        """The arrays a step updates (to save and restore the law's state)."""
+        return tuple(a for a in (self.state, self.ints, self.flags) if a is not None)
 
 
 def default_bandwidth(ts: float) -> float:

@@ -11,7 +11,9 @@ Modules, in reading order:
 * :mod:`.kernels` -- the compiled step up to the QP (estimator, prediction, optimum);
 * :mod:`.working_set` -- the compiled constraint handling (DAQP's working rows,
   the command);
-* :mod:`.osqp_form` -- the sparse QP solved by OSQP.
+* :mod:`.osqp_form` -- the sparse QP solved by OSQP;
+* :mod:`.ldp` -- the project's own compiled solver of the least-distance QP;
+* :mod:`.step` -- the whole step compiled with it (for the compiled closed loop).
 """
 
 from __future__ import annotations

@@ -49,7 +49,7 @@ reference and previous input), and updated each sample: the unconstrained optimu
 ``mu_unc``, the constraint bounds and, for the feedback-linearized model, the torque
 rows. When ``mu_unc`` satisfies every constraint it is the QP's solution (a convex
 QP), and no solver is called (DAQP itself makes the same check first). Otherwise,
-with ``DAQP`` (default), the least-distance form ``min |z|^2, lo <= G z <= hi``
+with ``DAQP``, the least-distance form ``min |z|^2, lo <= G z <= hi``
 (``mu = mu_unc + R^-1 z``, ``G = A R^-1``: for the torque rows ``(I_N kron M) R^-1``,
 built with the 3x3 structure, O(N n)) is solved on a working set of rows: the rows
 ``mu_unc`` violates and the previous sample's active set shifted one sample earlier
@@ -61,7 +61,14 @@ about 1.25, padded with zero rows that DAQP ignores) are set up once. With
 ``solver="osqp"`` the sparse (non-condensed) form, in (mu, e_1..e_N), is solved by
 OSQP (for long horizons and state constraints). One compiled call prepares the
 step, a second finishes it after each solve; :meth:`MPC.compute` is one compiled
-call when no constraint is active.
+call when no constraint is active. With ``solver="ldp"`` (the default) the project's
+own compiled dual active-set solver replaces DAQP in the same working-set loop, and the whole step
+is one compiled call (:func:`.step.mpc_step`), which the compiled closed loop runs
+too (:meth:`MPC.compiled_law`).
+
+A disturbance observer (``dob=True``, :mod:`deltarobot.control.dob`) can correct the
+feedback-linearized model's ``n`` by its estimate of the torque the model misses
+(``tau = M v + n - d_hat``), in the command, the torque rows and the prediction.
 
 A compute delay of ``delay`` samples (the command computed at sample k acts from
 k + delay) is modelled: the MPC plans from the state predicted at k + delay with the
@@ -85,7 +92,8 @@ import numpy as np
 from ...dynamics import raise_status
 from ...errors import DeltaError, InputError
 from ...robot import DeltaRobot
-from ..base import Controller
+from ..base import CompiledLaw, Controller
+from ..dob import dob_parameters, dob_reset, dob_state_size
 from ..qp import DAQP_INF, DaqpLDP
 from . import layout as F
 from .constraints import ConstraintRows, constraint_rows
@@ -94,6 +102,18 @@ from .kernels import R_BAD_MEAS, R_BAD_REF, prepare
 from .layout import ND, NU, NX, Buffers, Sizes
 from .options import ModelKind, SolverKind, check_names, check_options
 from .osqp_form import SparseForm
+from .step import (
+    C_FALLBACKS,
+    C_ITERATIONS,
+    C_QP_SOLVES,
+    C_SOLVES,
+    C_STEPS,
+    KIND_MPC,
+    R_LDP_FAILED,
+    R_LDP_NO_END,
+    mpc_step,
+    solve_with_ldp,
+)
 from .working_set import R_DONE, R_QP, drop_state_rows, finish_given, finish_ldp
 
 __all__ = ["MPC", "MPCError"]
@@ -130,7 +150,12 @@ class MPC(Controller):
     du_weight : float or array_like (3,)
         Weight (>= 0, same units as r) on the change of the input deviation between
         samples. Default 0.
-    solver : {"daqp", "osqp"}
+    solver : {"ldp", "daqp", "osqp"}
+        The QP solver: the project's own compiled LDP solver (:mod:`.ldp`, default),
+        with which the whole step is one compiled call (:mod:`.step`) and the closed
+        loop runs compiled (:meth:`compiled_law`); DAQP (called from Python) on the
+        same least-distance problem (the QP is strictly convex: the same commands to
+        round-off); or OSQP on the sparse form.
     offset_free : bool
         Estimate an integrating input disturbance (module docstring) and aim the
         input at cancelling it. False: the measured state is used as is, d = 0.
@@ -161,6 +186,16 @@ class MPC(Controller):
         effect, predicted with the commands already sent (the first of them, acting
         now, also drives the estimator's prediction); ``preview`` is horizon + delay
         and the reference is read from row ``delay`` on. 0: the textbook MPC.
+    dob : bool
+        Feedback-linearized model: add the disturbance observer of
+        :mod:`deltarobot.control.dob` (default False). Its estimate d_hat of the
+        torque the model misses (with ``n`` as above, at the measured state; the
+        commands taken as applied ``delay`` samples later, within the torque box) is
+        taken out of the inner loop: ``tau = M v + n - d_hat``, in the command, the
+        torque rows of the QP and the prediction of the commands in flight. The
+        offset-free estimator (if on) then sees only what the observer leaves.
+    dob_bandwidth : float, optional
+        The observer's bandwidth, rad/s (default 2 wn).
 
     Attributes
     ----------
@@ -180,12 +215,13 @@ class MPC(Controller):
     def __init__(self, robot: DeltaRobot, ts: float = 1e-3, *,
                  model: ModelKind = "feedback-linearized", horizon: int = 20,
                  q: Any = None, r: Any = None, du_weight: Any = 0.0,
-                 solver: SolverKind = "daqp", offset_free: bool = True,
+                 solver: SolverKind = "ldp", offset_free: bool = True,
                  state_bounds: Any = None, du_max: Any = None,
                  operating_point: Any = None, wn: float | None = None,
                  estimator_bandwidth: float | None = None,
                  meas_std: tuple[float, float] = (1e-6, 1e-3),
-                 friction_feedforward: bool = True, delay: int = 1) -> None:
+                 friction_feedforward: bool = True, delay: int = 1, dob: bool = False,
+                 dob_bandwidth: float | None = None) -> None:
         super().__init__(robot, ts)
         check_names(model, solver, horizon, delay, operating_point)
         self.model = model
@@ -196,6 +232,12 @@ class MPC(Controller):
         self.offset_free = bool(offset_free)
         self.friction_feedforward = bool(friction_feedforward)
         self._lin = model == "linearized"
+        if not isinstance(dob, bool):
+            raise InputError(f"dob = {dob!r}; valid: true or false")
+        if dob and self._lin:
+            raise InputError("dob = true needs model = 'feedback-linearized' (the observer "
+                             "corrects the inner loop's n; the linearized model has none)")
+        self.dob = dob
         opt = check_options(robot, self.ts, linearized=self._lin, q=q, r=r,
                             du_weight=du_weight, state_bounds=state_bounds, du_max=du_max,
                             operating_point=operating_point, wn=wn,
@@ -210,6 +252,8 @@ class MPC(Controller):
         self.state_bounds = (None if state_bounds is None
                              else [opt.state_lo.tolist(), opt.state_hi.tolist()])
         self.operating_point = None if opt.theta_op is None else opt.theta_op.tolist()
+        self.dob_bandwidth: float | None = None
+        self._dob_params = self._observer(dob_bandwidth) if dob else None
         self._design = design(
             robot, self.ts, horizon=self.horizon, theta_op=opt.theta_op, q=opt.q, r=opt.r,
             du_weight=opt.du_weight, offset_free=self.offset_free,
@@ -229,11 +273,16 @@ class MPC(Controller):
             self._setup_daqp()
         else:
             self._sparse = SparseForm(self._design, self._rows, self._lin)
-        self._stats: dict[str, int] = {}
-        self._last: dict[str, Any] = {}
         self.reset()
 
     # -- construction pieces ------------------------------------------------------------
+    def _observer(self, bandwidth: float | None) -> np.ndarray:
+        """The disturbance observer's parameters (bandwidth default 2 wn)."""
+        wd = 2.0 * self.wn if bandwidth is None else bandwidth
+        params = dob_parameters(wd, self.ts, self.u_max, self.delay)
+        self.dob_bandwidth = float(wd)
+        return params
+
     def _allocate(self, des: Design, rows: ConstraintRows) -> Buffers:
         """The buffers, with the design data written in."""
         N = self.horizon
@@ -242,7 +291,8 @@ class MPC(Controller):
         buckets = workspace_sizes(rows.m)
         bufs = Buffers(Sizes(N=N, n=NU * N, N1=N + 1, npar=npar, m=rows.m,
                              nstate=rows.n_state, nbuck=len(buckets),
-                             inflight=max(self.delay, 1)))
+                             inflight=max(self.delay, 1),
+                             dob=dob_state_size(self.delay) if self.dob else 0))
         put = bufs.set
         put(F.LINEARIZED, int(self._lin))
         put(F.OFFSET_FREE, int(self.offset_free))
@@ -251,6 +301,9 @@ class MPC(Controller):
         put(F.N_ROWS, rows.m)
         put(F.N_PARAMS, npar)
         put(F.DELAY, self.delay)
+        put(F.DOB, int(self.dob))
+        if self._dob_params is not None:
+            put(F.DOB_PARAMS, self._dob_params)
         put(F.BUCKETS, buckets)
         put(F.MODEL_A, des.A)
         put(F.MODEL_B, des.B)
@@ -317,11 +370,13 @@ class MPC(Controller):
         bufs.set(F.TAU_PREV, tau0)
         bufs.set(F.IN_FLIGHT, tau0)
         bufs.set(F.ACTIVE, 0)  # DAQP's warm start
+        if self.dob:
+            dob_reset(bufs.view(F.DOB_PARAMS), bufs.view(F.DOB_STATE), tau0)
+            bufs.set(F.DOB_EST, 0.0)
         if self._sparse is not None:
             self._sparse.reset()
-        self._stats = {"steps": 0, "qp_solves": 0, "solves": 0, "iterations": 0,
-                       "fallbacks": 0}
-        self._last = {"qp": False, "active": 0, "iterations": 0, "status": 0}
+        bufs.set(F.STATS, 0)
+        bufs.set(F.LAST, 0)
 
     def compute(self, theta: np.ndarray, thetadot: np.ndarray, q_ref: np.ndarray,
                 qd_ref: np.ndarray, qdd_ref: np.ndarray) -> np.ndarray:
@@ -349,21 +404,35 @@ class MPC(Controller):
             refs.append(w)
         out = np.empty(3)
         bufs = self._bufs
+        if self.solver == "ldp":  # the whole step in one compiled call
+            st = mpc_step(self.robot.packed, bufs.index, bufs.reals, bufs.ints, self._sense,
+                          theta, thetadot, refs[0], refs[1], refs[2], out)
+            if st != R_DONE:
+                self._raise(st, theta, thetadot)
+            return out
         st = prepare(self.robot.packed, bufs.index, bufs.reals, bufs.ints, theta, thetadot,
                      refs[0], refs[1], refs[2], self._sense, out)
-        stats = self._stats
-        stats["steps"] += 1
+        self._counts[C_STEPS] += 1
         if st == R_DONE:
-            last = self._last
-            last["qp"] = False
-            last["active"] = 0
-            last["iterations"] = 0
-            last["status"] = 0
+            self._last_step[:] = 0
             return out
         if st != R_QP:
             self._raise(st, theta, thetadot)
         self.solve_prepared(out)
         return out
+
+    def compiled_law(self) -> CompiledLaw | None:
+        """With ``solver="ldp"``: the whole step as a compiled law of kind
+        :data:`.step.KIND_MPC` (:func:`.step.mpc_step` on this controller's buffers:
+        ``state`` the real buffer, ``offsets`` its index, ``ints`` and ``flags`` the
+        rest), which
+        a compiled closed loop runs without Python; :meth:`compute` calls the same
+        kernel. None with DAQP or OSQP (solved from Python)."""
+        if self.solver != "ldp":
+            return None
+        b = self._bufs
+        return CompiledLaw(KIND_MPC, self.robot.packed, np.zeros(0), b.reals,
+                           offsets=b.index, ints=b.ints, flags=self._sense)
 
     # -- the compiled step, for a compiled closed loop ----------------------------------
     @property
@@ -391,11 +460,16 @@ class MPC(Controller):
     def solve_prepared(self, out: np.ndarray) -> None:
         """Finish a step that :func:`.kernels.prepare` left at R_QP: solve the QP on the
         staged rows and write the command (3,), N m, into `out`."""
-        stats = self._stats
-        stats["qp_solves"] += 1
         bufs = self._bufs
         index, reals, ints = bufs.index, bufs.reals, bufs.ints
         sense = self._sense
+        if self.solver == "ldp":
+            st = solve_with_ldp(index, reals, ints, sense, out)
+            if st != R_DONE:
+                self._raise(st, np.full(3, np.nan), np.full(3, np.nan))
+            return
+        stats = self._counts
+        stats[C_QP_SOLVES] += 1
         if self.solver == "daqp":
             iters = 0
             pool = self._pool
@@ -403,15 +477,15 @@ class MPC(Controller):
             for _ in range(self._rows.m + 2):
                 nb = int(ints[at])
                 res = pool[nb].solve(matrix_changed=True, sense=sense[:nb])
-                stats["solves"] += 1
+                stats[C_SOLVES] += 1
                 iters += res.iterations
                 if not res.ok:
                     if self._rows.n_state and bufs.get(F.STATE_ROWS_OFF) == 0:
-                        stats["fallbacks"] += 1
+                        stats[C_FALLBACKS] += 1
                         drop_state_rows(index, reals, ints, sense)
                         continue
                     raise MPCError(f"MPC: DAQP failed (exit flag {res.status}) at step "
-                                   f"{stats['steps']}")
+                                   f"{stats[C_STEPS]}")
                 if finish_ldp(index, reals, ints, res.x, res.dual, sense, out) == R_DONE:
                     break
             else:  # pragma: no cover - the working set only grows, m rows at most
@@ -420,23 +494,24 @@ class MPC(Controller):
             assert self._sparse is not None
             res = self._sparse.solve(bufs, state_rows=True)
             if not res.ok and self._rows.n_state:
-                stats["fallbacks"] += 1
+                stats[C_FALLBACKS] += 1
                 res = self._sparse.solve(bufs, state_rows=False)
             if not res.ok:
                 raise MPCError(f"MPC: OSQP failed (status {res.status}) at step "
-                               f"{stats['steps']}")
+                               f"{stats[C_STEPS]}")
             iters = res.iterations
-            stats["solves"] += 1
+            stats[C_SOLVES] += 1
             finish_given(index, reals, ints, np.ascontiguousarray(res.x[:NU * self.horizon]),
                          out)
-        stats["iterations"] += iters
-        last = self._last
-        last["qp"] = True
-        last["active"] = res.n_active
-        last["iterations"] = iters
-        last["status"] = res.status
+        stats[C_ITERATIONS] += iters
+        self._last_step[:] = (1, res.n_active, iters, res.status)
 
     def _raise(self, st: int, theta: np.ndarray, thetadot: np.ndarray) -> None:
+        if st == R_LDP_FAILED:
+            raise MPCError(f"MPC: the LDP solver failed (status {int(self._last_step[3])}) "
+                           f"at step {int(self._counts[C_STEPS])}")
+        if st == R_LDP_NO_END:  # pragma: no cover - the working set only grows
+            raise MPCError("MPC: the working-set loop did not terminate")
         if st == R_BAD_MEAS:
             raise InputError(f"MPC.compute: theta = {theta.tolist()}, thetadot = "
                              f"{thetadot.tolist()} must be finite (rad, rad/s)")
@@ -466,14 +541,25 @@ class MPC(Controller):
         unconstrained optimum violated a constraint), ``solves`` (solver calls: a
         step needs more than one when a row outside DAQP's working rows turns out
         violated), ``iterations`` (solver, total), ``fallbacks`` (infeasible with
-        state bounds, re-solved without them)."""
-        return self._stats
+        state bounds, re-solved without them). A copy: read it again for new
+        counts."""
+        return dict(zip(("steps", "qp_solves", "solves", "iterations", "fallbacks"),
+                        (int(v) for v in self._counts), strict=True))
 
     @property
     def last(self) -> dict[str, Any]:
         """The last step: ``qp`` (a solver was called), ``active`` (active
-        constraints), ``iterations`` and the solver's ``status``."""
-        return self._last
+        constraints), ``iterations`` and the solver's ``status`` (0 without a QP)."""
+        qp, active, iters, status = (int(v) for v in self._last_step)
+        return {"qp": bool(qp), "active": active, "iterations": iters, "status": status}
+
+    @property
+    def _counts(self) -> np.ndarray:
+        return self._bufs.view(F.STATS)
+
+    @property
+    def _last_step(self) -> np.ndarray:
+        return self._bufs.view(F.LAST)
 
     @property
     def lqr_gain(self) -> np.ndarray:
@@ -485,6 +571,12 @@ class MPC(Controller):
     def estimator_gain(self) -> np.ndarray:
         """Kalman gain L (9, 6) of (x, d) on the innovation of (theta, thetadot)."""
         return self._design.L.copy()
+
+    @property
+    def dob_estimate(self) -> np.ndarray:
+        """The disturbance observer's torque estimate d_hat (3,), N m (zeros without
+        ``dob``)."""
+        return self._bufs.view(F.DOB_EST).copy()
 
     @property
     def disturbance(self) -> np.ndarray:

@@ -20,6 +20,7 @@ from numba import njit
 from ...actuators import friction_joint
 from ...dynamics import ST_NOT_PD, model_terms_into
 from ...linalg3 import solve_spd3_into
+from ..dob import dob_update
 from . import layout as F
 from .layout import ND, NU, NX, get, mat, put, real, vec
 from .working_set import FM, R_DONE, R_QP, accept_unconstrained, bound_rows, stage_working_rows
@@ -48,6 +49,8 @@ def prepare(prm, index, reals, ints, theta, thetadot, qref, qdref, qddref, sense
         st = inner_loop_terms(prm, index, reals, ints, theta, thetadot, qdref[D])
         if st != 0:
             return -st
+        if get(ints, index, F.DOB) != 0:
+            observe_disturbance(index, reals, thetadot)
     update_estimator(index, reals, ints, theta, thetadot)
     if not predict_start_state(prm, index, reals, ints, qdref[D], qddref[D]):
         return -ST_NOT_PD
@@ -97,6 +100,28 @@ def inner_loop_terms(prm, index, reals, ints, theta, thetadot, qd_act):
         if fric:
             nT[i] += friction_joint(prm, qd_act[i])
     return 0
+
+
+@njit(cache=True, error_model="numpy", fastmath=FM)
+def observe_disturbance(index, reals, thetadot):
+    """The disturbance observer's estimate d_hat (F.DOB_EST) of the torque the model
+    misses, taken out of the inner loop's n (F.TORQUE_BIAS: tau = M v + n - d_hat);
+    M, n and the speed kept for the observer's update once the command is known
+    (:func:`.working_set.accept`)."""
+    T = mat(reals, index, F.TORQUE_GAIN)
+    nT = vec(reals, index, F.TORQUE_BIAS)
+    dm = mat(reals, index, F.DOB_MASS)
+    dn = vec(reals, index, F.DOB_BIAS)
+    dw = vec(reals, index, F.DOB_SPEED)
+    dh = vec(reals, index, F.DOB_EST)
+    for i in range(3):
+        for j in range(3):
+            dm[i, j] = T[i, j]
+        dn[i] = nT[i]
+        dw[i] = thetadot[i]
+    dob_update(vec(reals, index, F.DOB_PARAMS), vec(reals, index, F.DOB_STATE), dw, dh)
+    for i in range(3):
+        nT[i] -= dh[i]
 
 
 @njit(cache=True, error_model="numpy", fastmath=FM)
@@ -196,12 +221,16 @@ def terms_ahead(prm, index, reals, ints, qd_act, qdd_act):
         y[3 + i] = x0[3 + i] + hts * qdd_act[i]
     if model_terms_into(prm, y[:3], y[3:], True, mt, h, g, mat(reals, index, F.DYN_WS)) == 0:
         fric = get(ints, index, F.FRICTION_FF) != 0
+        dob = get(ints, index, F.DOB) != 0
+        dh = vec(reals, index, F.DOB_EST)
         for i in range(3):
             for j in range(3):
                 T[i, j] = mt[i, j]
             nT[i] = h[i] + g[i]
             if fric:
                 nT[i] += friction_joint(prm, qd_act[i])
+            if dob:
+                nT[i] -= dh[i]
 
 
 @njit(cache=True, error_model="numpy", fastmath=FM)

@@ -57,6 +57,11 @@ class Sizes:
         Rows of the in-flight command buffer, max(delay, 1).
     ws : int
         Rows of the dynamics workspace.
+    dob : int
+        Length of the disturbance observer's state (0 without one).
+    ldp_rows, ldp_cols : int
+        The own LDP solver's float work array, n + 5 by max(m, n)
+        (:func:`~deltarobot.control.mpc.ldp.ldp_workspace`).
     """
 
     N: int
@@ -68,6 +73,15 @@ class Sizes:
     nbuck: int
     inflight: int
     ws: int = WS_ROWS
+    dob: int = 0
+
+    @property
+    def ldp_rows(self) -> int:
+        return self.n + 5
+
+    @property
+    def ldp_cols(self) -> int:
+        return max(self.m, self.n)
 
 
 @dataclass(frozen=True)
@@ -153,6 +167,21 @@ STATE_ROWS_OFF = _field((1,), INT)  #: 1: this sample's state rows were dropped
 STAGED_ROW = _field(("m",), INT)  #: constraint row of each working row
 IS_STAGED = _field(("m",), INT)  #: 1 if the row is a working row
 ACTIVE = _field(("m",), INT)  #: warm start: DAQP sense of each row (0, 1, 3)
+# the own LDP solver (solver="ldp") and the step's counters
+LDP_Z = _field(("n",))  #: its solution z
+LDP_LAM = _field(("m",))  #: its multipliers (> 0 upper bound active, < 0 lower)
+LDP_FWORK = _field(("ldp_rows", "ldp_cols"))  #: its float work array
+LDP_IWORK = _field((2, "n"), INT)  #: its int work array
+# the disturbance observer (dob=True)
+DOB = _field((1,), INT)  #: 1: the observer's estimate corrects n
+DOB_PARAMS = _field((4,))  #: its parameters (control.dob.dob_parameters)
+DOB_STATE = _field(("dob",))  #: its state
+DOB_EST = _field((3,))  #: its torque disturbance estimate d_hat, N m
+DOB_MASS = _field((3, 3))  #: M at the measured state, for its update
+DOB_BIAS = _field((3,))  #: n at the measured state, for its update
+DOB_SPEED = _field((3,))  #: the measured speed, for its update
+STATS = _field((5,), INT)  #: steps, qp_solves, solves, iterations, fallbacks
+LAST = _field((4,), INT)  #: the last step: qp (0/1), active rows, iterations, status
 
 
 class Buffers:

@@ -14,7 +14,7 @@ from ..base import default_bandwidth
 from .layout import NX
 
 ModelKind = Literal["feedback-linearized", "linearized"]
-SolverKind = Literal["daqp", "osqp"]
+SolverKind = Literal["daqp", "osqp", "ldp"]
 
 
 @dataclass(frozen=True)
@@ -59,8 +59,8 @@ def check_names(model: Any, solver: Any, horizon: Any, delay: Any,
     """The discrete options."""
     if model not in ("feedback-linearized", "linearized"):
         raise InputError(f"model = {model!r}; valid: 'feedback-linearized' or 'linearized'")
-    if solver not in ("daqp", "osqp"):
-        raise InputError(f"solver = {solver!r}; valid: 'daqp' or 'osqp'")
+    if solver not in ("daqp", "osqp", "ldp"):
+        raise InputError(f"solver = {solver!r}; valid: 'daqp', 'osqp' or 'ldp'")
     if isinstance(horizon, bool) or not isinstance(horizon, int | np.integer) or horizon < 1:
         raise InputError(f"horizon = {horizon!r}; valid: an integer >= 1 (samples)")
     if operating_point is not None and model != "linearized":

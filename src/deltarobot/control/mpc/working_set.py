@@ -18,6 +18,7 @@ import math
 
 from numba import njit
 
+from ..dob import dob_record_arrays
 from ..qp import DAQP_INF
 from . import layout as F
 from .constraints import RATE, STATE
@@ -211,7 +212,8 @@ def pad(index, reals, ints, sense):
 @njit(cache=True, error_model="numpy", fastmath=FM)
 def accept(index, reals, ints, out):
     """The command from mu (F.MU) into `out`, the estimator's prediction, the memory
-    for the next step (in-flight commands, previous deviation and command)."""
+    for the next step (in-flight commands, previous deviation and command) and the
+    disturbance observer's update (with ``dob``)."""
     A = mat(reals, index, F.MODEL_A)
     B = mat(reals, index, F.MODEL_B)
     T = mat(reals, index, F.TORQUE_GAIN)
@@ -243,6 +245,10 @@ def accept(index, reals, ints, out):
     for i in range(3):
         mup[i] = mu[i]
         taup[i] = out[i]
+    if get(ints, index, F.DOB) != 0:
+        dob_record_arrays(vec(reals, index, F.DOB_PARAMS), vec(reals, index, F.DOB_STATE),
+                          mat(reals, index, F.DOB_MASS), vec(reals, index, F.DOB_BIAS),
+                          vec(reals, index, F.DOB_SPEED), out)
 
 
 @njit(cache=True, error_model="numpy", fastmath=FM)
