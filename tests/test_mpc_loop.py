@@ -67,12 +67,15 @@ def test_compiled_loop_mpc_equals_daqp_python_loop(tight, fast, delay):
 def test_python_loop_equals_compiled_loop_with_ldp(tight, fast):
     """MPC.compute (Python loop) and the compiled loop run the same kernel: identical
     logs."""
-    _, a = _run(tight, fast, "ldp", True)
-    _, b = _run(tight, fast, "ldp", False)
+    ca, a = _run(tight, fast, "ldp", True)
+    cb, b = _run(tight, fast, "ldp", False)
     for key in ("theta", "thetadot", "theta_meas", "thetadot_meas", "tau_cmd", "tau", "p"):
         np.testing.assert_array_equal(getattr(a, key), getattr(b, key), err_msg=key)
-    # the compiled loop's compute times: replayed, the controller left as the loop left it
+    # the compiled loop's compute times: 100 steps replayed in sequence, the controller
+    # then left as the loop left it
     assert np.isfinite(a.compute_time).sum() == 100
+    assert ca.stats == cb.stats and ca.last == cb.last
+    np.testing.assert_array_equal(ca.disturbance, cb.disturbance)
 
 
 def test_compiled_law_only_with_the_own_solver(tight):

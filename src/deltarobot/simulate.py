@@ -202,8 +202,11 @@ def simulate(robot: DeltaRobot, controller: Controller, trajectory: Trajectory, 
     logs = LoopLogs(n)
     refs = (q_ref, qd_ref, qdd_ref)
     wall0 = time.perf_counter()
+    start: list[np.ndarray] = []
     if use_compiled:
         assert law is not None and step_kernel is not None
+        if law.kind == KIND_MPC:  # for the replay of its steps in sequence
+            start = [a.copy() for a in law.mutable()]
         status, k_end = _run_compiled(the_plant, step_kernel(), law, controller.preview,
                                       sensor, refs, delay, ts, n, logs)
         if progress is not None:
@@ -216,7 +219,7 @@ def simulate(robot: DeltaRobot, controller: Controller, trajectory: Trajectory, 
     m = max(k_end, 0)
     if use_compiled and m > 0:
         assert law is not None
-        logs.compute_time[:m] = _replay_timing(controller, law, logs, refs, m)
+        logs.compute_time[:m] = _replay_timing(controller, law, logs, refs, m, start)
     meta = {
         "controller": controller.name, "controller_class": type(controller).__name__,
         "gains": controller.gains(), "ts": ts, "compute_delay": compute_delay,
@@ -412,22 +415,44 @@ _NO_MPC = (np.zeros((1, 3), dtype=np.int64), np.zeros(1, dtype=np.int64),
 _REPLAY_MAX = 100  # timed steps: the laws do the same work every step
 
 
+@njit(cache=True, error_model="numpy")
+def _mpc_advance(prm, index, reals, ints, flags, l_tm, l_tdm, q_ref, qd_ref, qdd_ref, w, k0,
+                 k1):
+    """The MPC's steps k0..k1-1 again on the logged measurements (commands dropped)."""
+    cmd = np.empty(3)
+    for k in range(k0, k1):
+        mpc_step(prm, index, reals, ints, flags, l_tm[k], l_tdm[k], q_ref[k:k + w],
+                 qd_ref[k:k + w], qdd_ref[k:k + w], cmd)
+
+
 def _replay_timing(ctrl: Controller, law: CompiledLaw, logs: LoopLogs, refs: Refs,
-                   m: int) -> np.ndarray:
+                   m: int, start: list[np.ndarray]) -> np.ndarray:
     """Controller compute time per step, s, measured by calling it from Python on the
     logged measurements (at up to _REPLAY_MAX evenly spaced steps; NaN elsewhere).
     The classical laws do the same work every step, so a sample gives the
-    distribution; the MPC's sampled steps run from the state its run left (whether a
-    QP is solved, and how long it takes, follows the measurement, not the run's
-    history). The law's state is restored afterwards; a step that raises is NaN."""
+    distribution. The MPC's work depends on its history (active constraints, warm
+    start): from its state at the start (`start`) it runs again in sequence, the
+    steps between the timed ones compiled, so each timed step does exactly the work
+    it did in the run. The law's state is restored afterwards; a step that raises is
+    NaN."""
     q_ref, qd_ref, qdd_ref = refs
     out = np.full(m, np.nan)
     idx = np.unique(np.linspace(0, m - 1, min(m, _REPLAY_MAX)).astype(int))
     saved = [a.copy() for a in law.mutable()]
     clock = time.perf_counter_ns
     w = ctrl.preview + 1
+    in_sequence = law.kind == KIND_MPC and bool(start)
+    if in_sequence:
+        for a, v in zip(law.mutable(), start, strict=True):
+            a[...] = v
+    done = 0
     try:
         for k in idx:
+            if in_sequence:
+                _mpc_advance(law.model, law.offsets, law.state, law.ints, law.flags,
+                             logs.theta_meas, logs.thetadot_meas, q_ref, qd_ref, qdd_ref,
+                             w, done, k)
+                done = k + 1
             tm = logs.theta_meas[k]
             tdm = logs.thetadot_meas[k]
             qr, qdr, qddr = q_ref[k:k + w], qd_ref[k:k + w], qdd_ref[k:k + w]

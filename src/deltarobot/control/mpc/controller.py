@@ -271,7 +271,7 @@ class MPC(Controller):
         self._sparse: SparseForm | None = None
         if solver == "daqp":
             self._setup_daqp()
-        else:
+        elif solver == "osqp":
             self._sparse = SparseForm(self._design, self._rows, self._lin)
         self.reset()
 
