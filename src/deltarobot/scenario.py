@@ -556,6 +556,10 @@ class Scenario:
         model = model if model is not None else self.model_robot()
         c = self.settings["control"]
         opts = dict(c["options"].get(name, {}))
+        if "period" in control.option_names(name):  # learning control: the reference's cycle
+            from .control.ilc import cycle_options
+
+            opts = {**cycle_options(self.prepared.trajectory), **opts}
         try:
             return control.make(name, model, c["ts"], **opts)
         except (ValueError, TypeError) as exc:

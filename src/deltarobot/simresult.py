@@ -49,7 +49,8 @@ class SimResult:
     diverged_at : float or None
         s, where the run stopped because it diverged.
     meta : dict
-        Settings of the run (controller, gains, plant, sensors, seed, ...).
+        Settings of the run (controller, gains, plant, sensors, seed, ...); ``period``
+        (s) when the reference repeats.
     """
 
     t: np.ndarray
@@ -83,6 +84,8 @@ class SimResult:
             path = reference.positions(tt)
         else:
             path = kinematics.forward(model, reference.positions(tt))
+        if getattr(reference, "period", None) is not None:  # the per-cycle metrics' cut
+            meta = {**meta, "period": float(reference.period)}
         # the logs and references belong to this run: their leading rows are kept, not
         # copied
         return cls(
@@ -95,10 +98,12 @@ class SimResult:
             diverged_at=diverged_at, meta=meta)
 
     def metrics(self) -> dict[str, Any]:
-        """The tracking metrics (see :mod:`deltarobot.metrics`)."""
+        """The tracking metrics (see :mod:`deltarobot.metrics`), and on a periodic
+        reference the per-cycle ones (:mod:`deltarobot.cycle_metrics`)."""
+        from . import cycle_metrics
         from .metrics import compute
 
-        return compute(self)
+        return compute(self) | cycle_metrics.compute(self)
 
     # -- files ---------------------------------------------------------------------------
     def save(self, path: str | Path) -> Path:

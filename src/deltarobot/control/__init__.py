@@ -29,6 +29,7 @@ from ..errors import InputError
 from ..robot import DeltaRobot
 from .base import CompiledLaw, Controller, default_bandwidth, nominal_inertia
 from .computed_torque import ComputedTorque
+from .ilc import ILC
 from .lyapunov_pd import LyapunovPD
 from .pd_gravity import PDGravity
 from .pid import PID
@@ -37,7 +38,7 @@ if TYPE_CHECKING:
     from .mpc import MPC
 
 __all__ = ["CONTROLLERS", "ENTRY_POINT_GROUP", "CompiledLaw", "ComputedTorque", "Controller",
-           "LyapunovPD", "MPC", "PDGravity", "PID", "controller_class", "controller_names",
+           "ILC", "LyapunovPD", "MPC", "PDGravity", "PID", "controller_class", "controller_names",
            "default_bandwidth", "make", "nominal_inertia", "option_names"]
 
 #: The built-in controllers' names (CLI and metrics keys), in the default order
@@ -49,7 +50,7 @@ PROTOCOL = ("name", "preview", "command", "compute", "reset", "gains", "compiled
 
 _BUILTIN: dict[str, str] = {"pid": "PID", "pd-gravity": "PDGravity",
                             "computed-torque": "ComputedTorque", "lyapunov-pd": "LyapunovPD",
-                            "mpc": "MPC"}
+                            "mpc": "MPC", "ilc": "ILC"}
 
 
 def __getattr__(name: str) -> Any:
@@ -69,7 +70,7 @@ def controller_names() -> tuple[str, ...]:
     """The built-in names, then the names packages register (``module:Class`` names
     are valid too, without being listed)."""
     extra = sorted(n for n in _registered() if n not in _BUILTIN)
-    return CONTROLLERS + tuple(extra)
+    return CONTROLLERS + tuple(n for n in _BUILTIN if n not in CONTROLLERS) + tuple(extra)
 
 
 def _valid_text() -> str:

@@ -39,13 +39,16 @@ from numba import njit
 
 from ..actuators import friction_joint
 from ..dynamics import ST_OK, model_terms_inlined
+from .ilc import ilc_inner, ilc_step
 
-__all__ = ["KIND_CT", "KIND_LYAPUNOV", "KIND_PDG", "KIND_PID", "law_kernel", "law_parameters"]
+__all__ = ["KIND_CT", "KIND_ILC", "KIND_LYAPUNOV", "KIND_PDG", "KIND_PID", "law_kernel",
+           "law_parameters"]
 
 KIND_PID = 0  #: independent-joint PID (3.16), optional gravity feed-forward
 KIND_PDG = 1  #: PD plus gravity (3.19)
 KIND_CT = 2  #: computed torque with a PD or PID outer loop (3.13-3.18)
 KIND_LYAPUNOV = 3  #: Lyapunov PD with feed-forward u_d (3.22, 3.27)
+KIND_ILC = 4  #: an inner law plus the learned feed-forward of control/ilc.py
 
 #: Offsets in the parameter vector ``cp``: the gains (3 each), then scalars.
 CP_KP, CP_KI, CP_KD = 0, 3, 6
@@ -95,6 +98,18 @@ def law_kernel(kind, rprm, cp, cs, theta, thetadot, qw, qdw, qddw, out):
     """Command (3,) into `out` for controller `kind` from the reference windows
     qw, qdw, qddw (rows, 3); returns 0, or a dynamics status code (ST_*) if the
     model cannot be evaluated (then `out` is not written)."""
+    if kind == KIND_ILC:  # the inner law on its part of cp and cs, then the learning
+        icp, ics = ilc_inner(cp, cs)
+        st = _classical_law(int(cp[0]), rprm, icp, ics, theta, thetadot, qw, qdw, qddw, out)
+        if st == 0:
+            st = ilc_step(rprm, cp, cs, theta, qw, out)
+        return st
+    return _classical_law(kind, rprm, cp, cs, theta, thetadot, qw, qdw, qddw, out)
+
+
+@njit(cache=True, error_model="numpy")
+def _classical_law(kind, rprm, cp, cs, theta, thetadot, qw, qdw, qddw, out):
+    """:func:`law_kernel` for the classical kinds (KIND_PID .. KIND_LYAPUNOV)."""
     alpha = cp[CP_ALPHA]
     umax = cp[CP_UMAX]
     ts = cp[CP_TS]

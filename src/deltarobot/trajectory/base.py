@@ -106,12 +106,16 @@ class Trajectory:
     continuity : int
         k such that the trajectory is C^k on [0, duration] (1: velocity
         continuous, 2: acceleration continuous too).
+    period : float or None
+        s, when the trajectory repeats a cycle (``duration`` is a whole number of
+        periods); None (the default) when it does not.
     """
 
     space: Space
     ndof: int
     duration: float
     continuity: int
+    period: float | None = None
     _name: str = "trajectory"
 
     # -- to implement ------------------------------------------------------------

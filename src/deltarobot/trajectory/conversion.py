@@ -197,6 +197,7 @@ class JointFromCartesian(Trajectory):
         self.ndof = 3
         self.duration = source.duration
         self.continuity = source.continuity
+        self.period = source.period
         t = np.union1d(source.times(check_rate), source.breaks)
         self.check(t)
         self._one = self._one_kernel()

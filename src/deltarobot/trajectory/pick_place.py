@@ -63,7 +63,8 @@ class PickPlace(Trajectory):
     blend, clearance, rise : float or None
         The corner parameters of the chosen mode (None for the other).
     cycle_time : float
-        s, one cycle (there and back); ``duration = cycles * cycle_time``.
+        s, one cycle (there and back); ``duration = cycles * cycle_time``; also the
+        trajectory's ``period``.
     cycles : int
     law : str
         The time law of each move.
@@ -85,6 +86,7 @@ class PickPlace(Trajectory):
         self.width = float(geometry.pop("width"))  # type: ignore[arg-type]
         self.cycle_time = float(geometry.pop("cycle_time"))  # type: ignore[arg-type]
         self.cycles = int(geometry.pop("cycles"))  # type: ignore[call-overload]
+        self.period = self.cycle_time
         self.corners = str(geometry.pop("corners"))
         self.law = str(geometry.pop("law"))
         self.blend: float | None = geometry.pop("blend", None)  # type: ignore[assignment]
