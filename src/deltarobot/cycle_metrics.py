@@ -10,7 +10,7 @@ trajectory's ``duration / T`` cycles; the instants after the trajectory's end
 Keys of :func:`compute` (added to ``SimResult.metrics()``):
 
 ``cycle_cart_err_max`` (list of float, m)
-    max_k |p - p_ref| within each cycle, in order: the learning curve.
+    The largest ``norm(p - p_ref)`` within each cycle, in order: the learning curve.
 ``cart_err_max_last`` (m)
     That of the last cycle.
 

@@ -17,7 +17,7 @@ with j' = j + lead:
 
 - ``Q`` is a zero-phase low-pass: a second-order Butterworth of cut-off ``cutoff``
   (Hz) run forward, then backward, over the cycle buffer taken as periodic (so
-  no end effects; its gain is |H|^2 = 1 / (1 + (f / cutoff)^4), its phase 0).
+  no end effects; its gain is 1 / (1 + (f / cutoff)^4), its phase 0).
 - ``L`` inverts the nominal process sensitivity P0(s) = M^-1 / (s^2 + 2 wn s +
   wn^2) (the error response of a critically damped loop at ``wn`` on the joint
   mass matrix M of the model, taken along the reference: the joints are coupled
@@ -31,9 +31,9 @@ with j' = j + lead:
 **Convergence.** With P the true closed-loop process sensitivity (from u_ff to the
 joint angle, in the loop with the inner controller, sampled) and e_0 the error
 without learning, cycle c has e_c = e_0 - P u_c, so u_c+1 = Q (1 - L P) u_c + Q L e_0:
-the learning converges (monotonically, frequency by frequency) when
+the learning converges (monotonically, frequency by frequency) when::
 
-    |Q(e^jw) (1 - L(e^jw) P(e^jw))| < 1   for every w up to the Nyquist frequency,
+    abs(Q(e^jw) (1 - L(e^jw) P(e^jw))) < 1   for every w up to the Nyquist frequency,
 
 and the error left is what Q does not pass. :func:`convergence_factor` evaluates the
 left side for a computed-torque inner loop with the compute delay and an inertia
@@ -132,7 +132,9 @@ def zero_phase_lowpass(x: np.ndarray, cutoff: float, ts: float) -> np.ndarray:
     Returns
     -------
     (n,) array
-        Filtered, with phase 0 and gain 1 / (1 + (f / cutoff)^4) at each frequency f.
+        Filtered, with phase 0 and gain 1 / (1 + (tan(pi f ts) / tan(pi cutoff ts))^4)
+        at each frequency f (the bilinear transform's; about 1 / (1 + (f / cutoff)^4)
+        well below the Nyquist frequency).
     """
     _check_cutoff(cutoff, ts)
     y = np.array(x, dtype=np.float64)
@@ -259,9 +261,9 @@ def cycle_options(trajectory: Any) -> dict[str, Any]:
 
 
 def convergence_factor(freq: np.ndarray, *, ts: float = 1e-3, wn: float | None = None,
-                       gain: float = 0.8, cutoff: float = 40.0, lead: float = 1.5,
+                       gain: float = 0.7, cutoff: float = 50.0, lead: float = 1.5,
                        compute_delay: int = 1, inertia_ratio: float = 1.0) -> np.ndarray:
-    """|Q (1 - L P)| at the frequencies `freq` (Hz) for a computed-torque inner loop.
+    """``abs(Q (1 - L P))`` at the frequencies `freq` (Hz), computed-torque inner loop.
 
     P is the sampled process sensitivity from the feed-forward torque to the joint
     angle of one decoupled joint (one mode of the mass matrix) of inertia
@@ -298,6 +300,11 @@ def convergence_factor(freq: np.ndarray, *, ts: float = 1e-3, wn: float | None =
     return np.asarray(np.abs(q * (1 - linv * p)))
 
 
+#: The inner controllers' options without integral action (the ILC's default)
+_PLAIN_INNER: dict[str, dict[str, Any]] = {"computed-torque": {"outer": "pd"},
+                                           "mpc": {"offset_free": False}}
+
+
 class ILC(Controller):
     """Repetitive learning of a feed-forward torque around an inner controller.
 
@@ -316,9 +323,10 @@ class ILC(Controller):
     inner : str
         The inner controller's name (``"computed-torque"``, ``"mpc"``, ...).
     inner_options : dict, optional
-        Its options. Default for computed torque: ``{"outer": "pd"}``, the loop L
-        inverts (an integrator would make the low frequencies learn slowly, and the
-        learning removes the constant errors it would).
+        Its options. Default: no integral action in the inner loop (computed torque:
+        ``{"outer": "pd"}``; MPC: ``{"offset_free": False}``), the loop L inverts: an
+        integrator makes P vanish at low frequencies, where the learning would then
+        be slow, and the learning removes the constant errors it would.
     gain : float
         The learning gain, in (0, 2): 1 would cancel the nominal error in one cycle.
     cutoff : float
@@ -335,8 +343,8 @@ class ILC(Controller):
 
     def __init__(self, robot: DeltaRobot, ts: float = 1e-3, *, period: float | None = None,
                  cycles: int | None = None, inner: str = "computed-torque",
-                 inner_options: dict[str, Any] | None = None, gain: float = 0.8,
-                 cutoff: float = 40.0, lead: float = 1.5, wn: float | None = None) -> None:
+                 inner_options: dict[str, Any] | None = None, gain: float = 0.7,
+                 cutoff: float = 50.0, lead: float = 1.5, wn: float | None = None) -> None:
         from . import make
 
         super().__init__(robot, ts)
@@ -371,7 +379,7 @@ class ILC(Controller):
         if not (math.isfinite(self.wn) and self.wn > 0):
             raise InputError(f"wn = {wn!r} rad/s; valid: a finite number > 0")
         if inner_options is None:
-            inner_options = {"outer": "pd"} if inner == "computed-torque" else {}
+            inner_options = _PLAIN_INNER.get(inner, {})
         self.inner = make(inner, robot, self.ts, **inner_options)
         if self.inner.command != "torque":
             raise InputError(f"inner = {inner!r} commands {self.inner.command}; valid: an "

@@ -36,6 +36,7 @@ from ..simresult import SimResult
 from ..util import jsonable
 from ._style import LIMIT_COLOR, REFERENCE_COLOR, colors, true_scale_box
 from .figures import drawable
+from .learning import plot_learning_curve
 from .robot3d import RobotPose, line_points, link_geometry
 
 __all__ = ["COLUMNS", "MAX_FRAMES", "animation_rate", "best_cells", "build_report",
@@ -608,6 +609,10 @@ def build_report(results: Mapping[str, SimResult], metrics: Mapping[str, Mapping
         ("plot-torques", _fig_per_joint(runs, col, "torque", robot)),
         ("plot-path", _fig_path(runs, col)),
     ]
+    learning = plot_learning_curve(runs, col, _base_layout("Learning curve: the largest "
+                                                           "error of each cycle", 380))
+    if learning is not None:  # a periodic reference with more than one cycle
+        plots.insert(1, ("plot-learning", learning))
     divs = [f.to_html(full_html=False, include_plotlyjs=False, div_id=i, config=_PLOT_CONFIG)
             for i, f in plots]
     anim = robot_animation(runs, robot, fps=fps, first=first)

@@ -54,6 +54,8 @@ def label(key: str) -> tuple[str, float]:
     for k, head, scale in COLUMNS:
         if k == key:
             return head, scale
+    if key == "cart_err_max_last":  # a periodic reference's last cycle (cycle_metrics)
+        return "Cart. err max, last cycle (mm)", 1e3
     return key, 1.0
 
 
@@ -149,7 +151,7 @@ def summarize(db: str | Path, *, metric: str | None = None,
     summ = doc.get("summary") or {}
     metric = metric or summ.get("metric", "cart_err_max")
     n_worst = worst if worst is not None else int(summ.get("worst", 10))
-    numeric = [k for k in KEYS if k not in ("diverged", "diverged_at")]
+    numeric = [k for k in KEYS if k not in ("diverged", "diverged_at")] + ["cart_err_max_last"]
     if metric not in numeric:
         raise ConfigError(f"metric = {metric!r}; valid: {', '.join(numeric)}", source=str(db),
                           key="summary.metric")
@@ -175,7 +177,7 @@ def summarize(db: str | Path, *, metric: str | None = None,
         counts[c] = {"cases": len(mine), "done": len(done), "failed": len(mine) - len(done),
                      "diverged": len(div), "unsettled": len(unsettled)}
         stats[c] = {}
-        for key in dict.fromkeys([*BOX_METRICS, metric]):
+        for key in dict.fromkeys([*BOX_METRICS, "cart_err_max_last", metric]):
             v = summary.values(c, key)
             stats[c][key] = ({"n": int(v.size), "min": float(v.min()),
                               "median": float(np.median(v)),
@@ -408,6 +410,7 @@ def _plotly_scatter(s: SweepSummary) -> list[str]:
 
 
 _STAT_COLS = (("cart_err_max", "median"), ("cart_err_max", "p95"), ("cart_err_max", "max"),
+              ("cart_err_max_last", "max"),
               ("path_dev_max", "p95"), ("settle_time", "median"), ("torque_peak", "max"),
               ("saturation_frac", "median"))
 
