@@ -33,6 +33,11 @@ __all__ = ["CompiledLaw", "Controller", "default_bandwidth", "nominal_inertia"]
 CommandKind = Literal["torque", "voltage"]
 
 
+#: CompiledLaw kinds from this code on are stepped by the closed loop itself (the MPC's
+#: step), not by :func:`~deltarobot.control.laws.law_kernel`.
+LOOP_KIND_MIN = 100
+
+
 class CompiledLaw(NamedTuple):
     """A controller's law in the form a compiled closed loop evaluates without Python:
     the arguments of :func:`~deltarobot.control.laws.law_kernel`, or of the MPC's

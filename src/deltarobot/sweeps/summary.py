@@ -440,6 +440,7 @@ def _plotly_scatter(s: SweepSummary) -> list[str]:
 
 
 _STAT_COLS = (("cart_err_max", "median"), ("cart_err_max", "p95"), ("cart_err_max", "max"),
+              ("cart_err_max_last", "max"),
               ("path_dev_max", "p95"), ("settle_time", "median"), ("torque_peak", "max"),
               ("saturation_frac", "median"))
 

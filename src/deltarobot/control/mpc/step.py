@@ -16,6 +16,7 @@ from __future__ import annotations
 
 from numba import njit
 
+from ..base import LOOP_KIND_MIN
 from . import layout as F
 from .kernels import prepare
 from .layout import mat, vec
@@ -27,7 +28,7 @@ __all__ = ["C_FALLBACKS", "C_ITERATIONS", "C_QP_SOLVES", "C_SOLVES", "C_STEPS", 
            "R_LDP_FAILED", "R_LDP_NO_END", "mpc_step", "solve_with_ldp"]
 
 #: The CompiledLaw kind of the MPC step (apart from the classical laws' KIND_* codes).
-KIND_MPC = 100
+KIND_MPC = LOOP_KIND_MIN
 
 #: The solver's feasibility tolerance (relative to each row's norm) and iteration
 #: limit: DaqpLDP's settings.
