@@ -1,6 +1,6 @@
 """One controller in the discrete-time closed loop, as a drive runs it.
 
-Computed torque with its nominal model (payload 0.9 kg, friction 20 % low) drives the
+Computed torque with its nominal model (payload 0.9 kg, friction 20 % low, exact rods) drives the
 reduced-model plant of the real robot (1 kg) along the 0.40 s pick cycle: 1 kHz
 sampling, 20-bit motor encoders, one sample of compute delay. Prints the metrics and
 saves the time histories.
@@ -24,7 +24,8 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     real = dr.load_robot("rl5-1450").with_payload(1.0)
     fr = real.friction
-    model = real.with_payload(0.9).replace(
+    model = real.with_payload(0.9).replace(  # the rods' real inertia, as the plant's
+        masses={"rod_model": "exact"},
         friction={"viscous": 0.8 * fr.viscous, "coulomb": 0.8 * fr.coulomb})
     traj = pick_and_place(real, cycle_time=0.40, cycles=1 if args.quick else 3)
     ctrl = dr.control.ComputedTorque(model, ts=1e-3)

@@ -244,9 +244,11 @@ def test_divergence_is_reported_and_results_kept(frictionless):
 
 
 def test_best_controller_tracks_pick_cycle_on_reduced_model(rl5, pick):
-    # the default comparison's mismatch: payload 10 % low, friction 1.25x low
+    # the default comparison's mismatch: payload 10 % low, friction 1.25x low; the rods'
+    # real inertia, which the plant simulates (as the default scenario's model)
     fr = rl5.friction
     model = rl5.with_payload(0.9).replace(
+        masses={"rod_model": "exact"},
         friction={"viscous": fr.viscous / 1.25, "coulomb": fr.coulomb / 1.25})
     m = simulate(rl5, control.make("computed-torque", model), pick, hold=0.2).metrics()
     assert m["cart_err_max"] < 1e-4 and not m["diverged"]

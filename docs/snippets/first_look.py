@@ -11,8 +11,10 @@ p = dr.kinematics.forward(robot, theta)  # m, back to the point
 M = dr.dynamics.mass_matrix(robot, theta)  # kg m^2
 traj = dr.trajectory.pick_and_place(robot, cycle_time=0.4)  # the rating cycle, Cartesian
 
-# the controller's model believes in 0.9 kg, the plant carries 1 kg
-controller = dr.control.ComputedTorque(robot.with_payload(0.9))
+# the controller's model believes in 0.9 kg, the plant carries 1 kg; both with the rods'
+# real inertia (the preset's "lumped" rods are the thesis' approximation)
+model = robot.with_payload(0.9).replace(masses={"rod_model": "exact"})
+controller = dr.control.ComputedTorque(model)
 res = dr.simulate(robot.with_payload(1.0), controller, traj, plant="model")
 print("theta", theta, "rad; p", p, "m")
 print("cart_err_max", res.metrics()["cart_err_max"], "m")
