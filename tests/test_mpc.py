@@ -564,9 +564,10 @@ def test_delay_model_recovers_undelayed_tracking(smooth, theta0):
     n = 400
     t = np.arange(n + N + 2) * TS
     q, qd, qdd = _quintic(theta0, theta0 + np.array([0.2, -0.1, 0.15]), 0.3, t)
+    model = smooth.replace(masses={"rod_model": "exact"})  # the rods the plant simulates
 
     def run(delay, loop_delay):
-        ctrl = MPC(smooth, horizon=N, delay=delay, offset_free=False)
+        ctrl = MPC(model, horizon=N, delay=delay, offset_free=False)
         plant = ModelPlant(smooth)
         plant.reset(theta0)
         ctrl.reset(theta0)
