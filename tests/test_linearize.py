@@ -149,8 +149,9 @@ def test_discretize_matches_scipy_zoh():
 
 def test_linear_model_predicts_the_nonlinear_plant():
     # reference: the nonlinear ModelPlant (Coulomb friction removed) after a small torque
-    # step from the trim; the ZOH model's error is second order in the perturbation
-    r = RL5.replace(friction={"coulomb": 0.0})
+    # step from the trim; the ZOH model's error is second order in the perturbation.
+    # The exact rods: the plant simulates them whatever the robot carries
+    r = RL5.replace(friction={"coulomb": 0.0}, masses={"rod_model": "exact"})
     th = pose(r, [0.1, 0.05, -1.0])
     a, b = lz.linearize(r, th)
     ad, bd = lz.discretize(a, b, 1e-3)
