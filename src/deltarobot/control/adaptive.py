@@ -62,6 +62,7 @@ from ..errors import DeltaError, InputError
 from ..regressor import base_parameters, parameter_names, passivity_regressor_kernel
 from ..robot import P_EPS, P_FS, P_VS, DeltaRobot
 from .base import CompiledLaw, Controller, default_bandwidth, nominal_inertia
+from .gains import gain_vector
 from .window import ahead
 
 __all__ = ["ADAPT_GROUPS", "KIND_ADAPTIVE", "Adaptive", "adaptive_kernel"]
@@ -170,8 +171,6 @@ class Adaptive(Controller):
                  gamma: Any = None, payload_max: float = 5.0,
                  viscous_max: float | None = None,
                  coulomb_max: float | None = None) -> None:
-        from .classical import gain_vector
-
         super().__init__(robot, ts)
         self.wn = _positive(wn, "wn", "rad/s") if wn is not None else default_bandwidth(ts)
         j = nominal_inertia(robot)
