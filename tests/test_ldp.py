@@ -19,6 +19,7 @@ import deltarobot as dr
 from deltarobot.control.mpc import MPC
 from deltarobot.control.mpc.kernels import prepare
 from deltarobot.control.mpc.ldp import (
+    LDP_BAD_WORKSPACE,
     LDP_INFEASIBLE,
     LDP_OPTIMAL,
     LdpSolver,
@@ -263,3 +264,16 @@ def test_a_small_int_work_array_gives_the_same_solution():
         if st == LDP_OPTIMAL:
             assert it == it2 and np.array_equal(sense, sense2)
             assert np.allclose(z, z2, rtol=0, atol=1e-12 * max(1.0, np.abs(z).max()))
+
+
+def test_too_small_work_arrays_are_refused():
+    G = np.eye(4)
+    lo, hi = np.ones(4), 2 * np.ones(4)
+    fw, iw = ldp_workspace(4, 3)  # sized for 3 variables, G has 4
+    st, it = solve_ldp(G, lo, hi, np.zeros(4, dtype=np.intc), np.zeros(4), np.zeros(4),
+                       fw, iw, 1e-10, 100)
+    assert (st, it) == (LDP_BAD_WORKSPACE, 0)
+    fw, iw = ldp_workspace(4, 4)
+    st, _ = solve_ldp(G, lo, hi, np.zeros(4, dtype=np.intc), np.zeros(4), np.zeros(4),
+                      fw, iw, 1e-10, 100)
+    assert st == LDP_OPTIMAL

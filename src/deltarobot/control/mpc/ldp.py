@@ -52,13 +52,14 @@ from . import layout as F
 from .layout import get, mat, vec
 from .working_set import FM, R_DONE, drop_state_rows, finish_ldp
 
-__all__ = ["LDP_INFEASIBLE", "LDP_ITERATION_LIMIT", "LDP_OPTIMAL", "R_LDP_FAILED",
-           "R_LDP_NO_END", "LdpSolver", "ldp_workspace", "mpc_workspace", "solve_ldp",
-           "solve_staged"]
+__all__ = ["LDP_BAD_WORKSPACE", "LDP_INFEASIBLE", "LDP_ITERATION_LIMIT", "LDP_OPTIMAL",
+           "R_LDP_FAILED", "R_LDP_NO_END", "LdpSolver", "ldp_workspace", "mpc_workspace",
+           "solve_ldp", "solve_staged"]
 
 LDP_OPTIMAL = 1  #: status: optimal (DAQP's exit flag for the same)
 LDP_INFEASIBLE = -1  #: status: the constraints admit no z
 LDP_ITERATION_LIMIT = -4  #: status: the iteration limit was reached
+LDP_BAD_WORKSPACE = -10  #: status: the work arrays are smaller than G needs
 
 #: Return codes of :func:`solve_staged` besides R_DONE (those of the MPC's
 #: ``prepare`` kernel are R_DONE, R_QP, 100, 101 and negative ones)
@@ -219,11 +220,15 @@ def solve_ldp(G, lo, hi, sense, z, lam, fwork, iwork, primal_tol, iter_limit):
     Returns
     -------
     status : int
-        LDP_OPTIMAL, LDP_INFEASIBLE or LDP_ITERATION_LIMIT.
+        LDP_OPTIMAL, LDP_INFEASIBLE, LDP_ITERATION_LIMIT or LDP_BAD_WORKSPACE
+        (nothing solved).
     iterations : int
         Working-set changes made.
     """
     m, n = G.shape
+    if (fwork.shape[0] < n + _N_VEC or fwork.shape[1] < max(m, n) or iwork.shape[0] < 2
+            or iwork.shape[1] < n or sense.size < m or lam.size < m or z.size < n):
+        return LDP_BAD_WORKSPACE, 0
     L = fwork[:n]
     d = fwork[n + _D]
     lamw = fwork[n + _LAM]
