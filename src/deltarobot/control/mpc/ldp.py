@@ -173,11 +173,17 @@ def _solve_dual(L, d, idx, sgn, lo, hi, nw, star):
         star[a] = acc
     for a in range(nw):
         star[a] /= d[a]
+    _back_substitute(L, nw, star)
+
+
+@njit(cache=True, error_model="numpy", fastmath=FM)
+def _back_substitute(L, nw, x):
+    """x[:nw] = L^-T x[:nw] (L unit lower triangular)."""
     for a in range(nw - 1, -1, -1):
-        acc = star[a]
+        acc = x[a]
         for b in range(a + 1, nw):
-            acc -= L[b, a] * star[b]
-        star[a] = acc
+            acc -= L[b, a] * x[b]
+        x[a] = acc
 
 
 @njit(cache=True, error_model="numpy", fastmath=FM)
@@ -185,11 +191,7 @@ def _null_direction(L, d, nw, tmp, p):
     """p[:nw] = -M_WW^-1 M_Wj from tmp = L^-1 M_Wj (left by _append): p = -L^-T D^-1 tmp."""
     for a in range(nw):
         p[a] = -tmp[a] / d[a]
-    for a in range(nw - 1, -1, -1):
-        acc = p[a]
-        for b in range(a + 1, nw):
-            acc -= L[b, a] * p[b]
-        p[a] = acc
+    _back_substitute(L, nw, p)
 
 
 @njit(cache=True, error_model="numpy", fastmath=FM)
