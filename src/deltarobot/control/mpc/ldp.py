@@ -52,13 +52,14 @@ from . import layout as F
 from .layout import get, mat, vec
 from .working_set import FM, R_DONE, drop_state_rows, finish_ldp
 
-__all__ = ["LDP_INFEASIBLE", "LDP_ITERATION_LIMIT", "LDP_OPTIMAL", "R_LDP_FAILED",
-           "R_LDP_NO_END", "LdpSolver", "ldp_workspace", "mpc_workspace", "solve_ldp",
-           "solve_staged"]
+__all__ = ["LDP_BAD_WORKSPACE", "LDP_INFEASIBLE", "LDP_ITERATION_LIMIT", "LDP_OPTIMAL",
+           "R_LDP_FAILED", "R_LDP_NO_END", "LdpSolver", "ldp_workspace", "mpc_workspace",
+           "solve_ldp", "solve_staged"]
 
 LDP_OPTIMAL = 1  #: status: optimal (DAQP's exit flag for the same)
 LDP_INFEASIBLE = -1  #: status: the constraints admit no z
 LDP_ITERATION_LIMIT = -4  #: status: the iteration limit was reached
+LDP_BAD_WORKSPACE = -10  #: status: the work arrays are smaller than G needs
 
 #: Return codes of :func:`solve_staged` besides R_DONE (those of the MPC's
 #: ``prepare`` kernel are R_DONE, R_QP, 100, 101 and negative ones)
@@ -172,11 +173,17 @@ def _solve_dual(L, d, idx, sgn, lo, hi, nw, star):
         star[a] = acc
     for a in range(nw):
         star[a] /= d[a]
+    _back_substitute(L, nw, star)
+
+
+@njit(cache=True, error_model="numpy", fastmath=FM)
+def _back_substitute(L, nw, x):
+    """x[:nw] = L^-T x[:nw] (L unit lower triangular)."""
     for a in range(nw - 1, -1, -1):
-        acc = star[a]
+        acc = x[a]
         for b in range(a + 1, nw):
-            acc -= L[b, a] * star[b]
-        star[a] = acc
+            acc -= L[b, a] * x[b]
+        x[a] = acc
 
 
 @njit(cache=True, error_model="numpy", fastmath=FM)
@@ -184,11 +191,7 @@ def _null_direction(L, d, nw, tmp, p):
     """p[:nw] = -M_WW^-1 M_Wj from tmp = L^-1 M_Wj (left by _append): p = -L^-T D^-1 tmp."""
     for a in range(nw):
         p[a] = -tmp[a] / d[a]
-    for a in range(nw - 1, -1, -1):
-        acc = p[a]
-        for b in range(a + 1, nw):
-            acc -= L[b, a] * p[b]
-        p[a] = acc
+    _back_substitute(L, nw, p)
 
 
 @njit(cache=True, error_model="numpy", fastmath=FM)
@@ -219,11 +222,15 @@ def solve_ldp(G, lo, hi, sense, z, lam, fwork, iwork, primal_tol, iter_limit):
     Returns
     -------
     status : int
-        LDP_OPTIMAL, LDP_INFEASIBLE or LDP_ITERATION_LIMIT.
+        LDP_OPTIMAL, LDP_INFEASIBLE, LDP_ITERATION_LIMIT or LDP_BAD_WORKSPACE
+        (nothing solved).
     iterations : int
         Working-set changes made.
     """
     m, n = G.shape
+    if (fwork.shape[0] < n + _N_VEC or fwork.shape[1] < max(m, n) or iwork.shape[0] < 2
+            or iwork.shape[1] < n or sense.size < m or lam.size < m or z.size < n):
+        return LDP_BAD_WORKSPACE, 0
     L = fwork[:n]
     d = fwork[n + _D]
     lamw = fwork[n + _LAM]
