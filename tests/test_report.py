@@ -544,3 +544,29 @@ def test_report_accepts_metrics_json_nulls(results, metrics, robot, tmp_path):
     rows = _rows(path.read_text(encoding="utf-8"))
     j = [c[0] for c in rh.COLUMNS].index("settle_time")
     assert rows[SLOW][1][1 + j][1] == "-"
+
+
+def test_learning_curve_when_a_run_has_cycles(robot, results, metrics):
+    """One line per controller with the per-cycle maxima (mm) the metrics give (those
+    checked against numpy in test_cycle_metrics); absent for one-cycle runs."""
+    from deltarobot.control.ilc import cycle_options
+    from deltarobot.report.learning import plot_learning_curve
+
+    traj = pick_and_place(robot, cycles=3)
+    runs = {"computed-torque": dr.simulate(robot, dr.control.make("computed-torque", robot),
+                                           traj, hold=0.05),
+            "ilc": dr.simulate(robot, dr.control.make("ilc", robot, **cycle_options(traj)),
+                               traj, hold=0.05)}
+    col = colors(list(runs))
+    fig = plot_learning_curve(runs, col, rh._base_layout("t", 300))
+    assert [t.name for t in fig.data] == list(runs)
+    for t in fig.data:
+        per = runs[t.name].metrics()["cycle_cart_err_max"]
+        assert list(t.x) == [1, 2, 3]
+        np.testing.assert_allclose(t.y, np.array(per) * 1e3, rtol=1e-15)
+    page = rh.build_report(runs, {n: r.metrics() for n, r in runs.items()}, SCENARIO,
+                           VERSIONS, robot)
+    assert 'id="plot-learning"' in page
+    assert plot_learning_curve(results, colors(list(results)), rh._base_layout("t", 300)) is None
+    assert 'id="plot-learning"' not in rh.build_report(results, metrics, SCENARIO, VERSIONS,
+                                                       robot)

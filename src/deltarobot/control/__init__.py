@@ -153,3 +153,6 @@ def make(name: str, robot: DeltaRobot, ts: float = 1e-3, **options: Any) -> Cont
     except TypeError as exc:
         raise InputError(f"controller {name!r}: {exc}; valid options: "
                          f"{', '.join(option_names(name)) or 'none'}") from None
+
+
+ILC.factory = staticmethod(make)  # the learning controller builds its inner one by name

@@ -39,7 +39,7 @@ from numba import njit
 
 from ..actuators import friction_joint
 from ..dynamics import ST_OK, model_terms_inlined
-from .ilc import ilc_inner, ilc_step
+from .ilc_kernels import ilc_inner, ilc_step
 
 __all__ = ["KIND_CT", "KIND_ILC", "KIND_LYAPUNOV", "KIND_PDG", "KIND_PID", "law_kernel",
            "law_parameters"]
@@ -48,7 +48,7 @@ KIND_PID = 0  #: independent-joint PID (3.16), optional gravity feed-forward
 KIND_PDG = 1  #: PD plus gravity (3.19)
 KIND_CT = 2  #: computed torque with a PD or PID outer loop (3.13-3.18)
 KIND_LYAPUNOV = 3  #: Lyapunov PD with feed-forward u_d (3.22, 3.27)
-KIND_ILC = 4  #: an inner law plus the learned feed-forward of control/ilc.py
+KIND_ILC = 4  #: an inner law plus the learned feed-forward (control/ilc.py)
 
 #: Offsets in the parameter vector ``cp``: the gains (3 each), then scalars.
 CP_KP, CP_KI, CP_KD = 0, 3, 6
