@@ -45,7 +45,7 @@ from ..actuators import friction_joint
 from ..dynamics import ST_OK, model_terms_inlined
 from .adaptive import KIND_ADAPTIVE, adaptive_kernel
 from .dob import DP_DELAY, dob_record, dob_update
-from .ilc import ilc_inner, ilc_step
+from .ilc_kernels import ilc_inner, ilc_step
 from .window import ahead as _ahead
 
 __all__ = ["KIND_ADAPTIVE", "KIND_CT", "KIND_CT_DOB", "KIND_ILC", "KIND_LYAPUNOV", "KIND_PDG",
