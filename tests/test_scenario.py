@@ -41,7 +41,8 @@ def test_default_scenario_is_the_issue_s():
     assert s["control"]["ts"] == 1e-3 and s["control"]["compute_delay"] == 1
     assert s["sensors"]["encoder_bits"] == 20
     assert s["control"]["controllers"] == ["pid", "pd-gravity", "computed-torque",
-                                           "lyapunov-pd", "mpc"]
+                                           "lyapunov-pd", "mpc", "adaptive",
+                                           "computed-torque (dob)", "mpc (dob)", "ilc"]
     true, model = sc.plant_robot(), sc.model_robot()
     assert true.masses.payload == 1.0 and model.masses.payload == 0.9
     # plant friction is 1.25x the model's
@@ -225,13 +226,16 @@ def test_mujoco_robustness_sweep_is_the_reduced_one_on_mujoco():
     ex = Path(__file__).resolve().parents[1] / "examples"
     mj = load_sweep(ex / "sweep_robustness_mujoco.toml")
     rm = load_sweep(ex / "sweep_robustness.toml")
-    assert mj.n_cases == rm.n_cases == 200
+    # the MuJoCo sweep adds the four controllers that remove the model error
+    assert (mj.n_cases, rm.n_cases) == (360, 200)
+    assert mj.controllers[:5] == rm.controllers
     assert mj.base.settings["plant"]["kind"] == "mujoco"
     assert mj.base.settings["plant"]["integrator"] == "RK4"
     assert mj.base.settings["trajectory"]["cycles"] == 3
     assert rm.base.settings["plant"]["kind"] == "model"
-    for i in (0, 7, 123, 199):  # the same draws and seeds, case by case
-        assert mj.case(i).values == rm.case(i).values and mj.case(i).seed == rm.case(i).seed
+    for sample, c in ((0, 0), (1, 2), (24, 3), (39, 4)):  # the same draws and seeds
+        a, b = mj.case(9 * sample + c), rm.case(5 * sample + c)
+        assert a.controller == b.controller and a.values == b.values and a.seed == b.seed
     case = mj.case(3)
     r = mj.scenario(case).with_overrides(**SHORT).run(case.controller)
     assert r.meta["plant"] == "mujoco" and not r.metrics()["diverged"]

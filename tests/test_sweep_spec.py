@@ -120,7 +120,8 @@ key = "sensors.encoder_bits"
 values = [16, 20, 24]
 """
     s = load_sweep(write(tmp_path, body, cases=2))
-    names = ["pid", "pd-gravity", "computed-torque", "lyapunov-pd", "mpc"]  # default.toml
+    names = ["pid", "pd-gravity", "computed-torque", "lyapunov-pd", "mpc",  # default.toml
+             "adaptive", "computed-torque (dob)", "mpc (dob)", "ilc"]
     assert s.axes[-1].key == CONTROLLERS_KEY and s.controllers == tuple(names)
     grid = list(itertools.product([0.4, 0.5], [16, 20, 24], names))  # reference order
     assert s.n_grid == len(grid) and s.n_cases == 2 * len(grid)
