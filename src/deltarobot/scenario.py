@@ -605,10 +605,14 @@ class Scenario:
         model = model if model is not None else self.model_robot()
         c = self.settings["control"]
         opts = dict(c["options"].get(name, {}))
-        if "period" in control.option_names(name):  # learning control: the reference's cycle
+        names = control.option_names(name)
+        if "period" in names:  # learning control: the reference's cycle
             from .control.ilc import cycle_options
 
             opts = {**cycle_options(self.prepared.trajectory), **opts}
+        for key in ("compute_delay", "delay"):  # a law that models the loop's compute delay
+            if key in names:
+                opts.setdefault(key, int(c["compute_delay"]))
         try:
             return control.make(name, model, c["ts"], **opts)
         except (ValueError, TypeError) as exc:
