@@ -638,7 +638,8 @@ def load_sweep(x: str | Path | Mapping[str, Any], *, cases: int | None = None,
     if bad:
         raise ld.err("summary", f"unknown key {bad[0]!r}; valid: {', '.join(_SUMMARY)}")
     summary = {**_SUMMARY, **summ}
-    numeric = [k for k in KEYS if k not in ("diverged", "diverged_at")]
+    # and the last cycle's error of a periodic reference (the summary's LAST_CYCLE)
+    numeric = [k for k in KEYS if k not in ("diverged", "diverged_at")] + ["cart_err_max_last"]
     if summary["metric"] not in numeric:
         raise ld.err("summary.metric", f"= {summary['metric']!r}; valid: {', '.join(numeric)}")
     w = summary["worst"]

@@ -20,7 +20,7 @@ case finishes:
 ``wall_time``      s, the case's wall time in its worker; ``worker``: host:pid
 ``attempts``       runs so far (a failed case is retried on resume)
 ``finished_at``    ISO 8601 UTC
-``<other metric>`` a metric a run reports beyond those keys (e.g. a per-cycle one)
+``<other key>``    a metric a run reports beyond those keys (e.g. a per-cycle one)
                    gets a column when it first appears: ``REAL`` for a number,
                    ``TEXT`` (JSON) for a list or anything else
 =================  ==========================================================
