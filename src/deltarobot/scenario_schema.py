@@ -121,6 +121,8 @@ def _controller_name(name: Any, source: str, key: str) -> str:
 
 
 def check_value(spec: _K, value: Any, source: str, key: str) -> Any:
+    """`value` of scenario key `key` checked (and normalized) against its `spec`; a
+    ConfigError naming `source`, the key, the value and what is valid otherwise."""
     def bad(why: str) -> ConfigError:
         return ConfigError(f"= {value!r} {why}; valid: {spec.describe()}", source=source, key=key)
 
