@@ -20,9 +20,11 @@ closed loop runs it from Python). :func:`make` builds one by name,
 
 from __future__ import annotations
 
+import functools
 import importlib
 import inspect
 import re
+import sys
 from importlib.metadata import entry_points
 from typing import TYPE_CHECKING, Any, cast
 
@@ -66,6 +68,13 @@ def __getattr__(name: str) -> Any:
 
 def _registered() -> dict[str, Any]:
     """Entry points of :data:`ENTRY_POINT_GROUP` by name (not loaded)."""
+    return _registered_on(tuple(sys.path))
+
+
+@functools.lru_cache(maxsize=8)
+def _registered_on(path: tuple[str, ...]) -> dict[str, Any]:
+    # importlib.metadata reads the dist-info folders on sys.path: ~20 ms a scan, which a
+    # sweep would pay for every sample's scenario; the same sys.path gives the same answer
     return {ep.name: ep for ep in entry_points(group=ENTRY_POINT_GROUP)}
 
 
