@@ -166,7 +166,8 @@ def test_ctrl_c_is_130(tmp_path):
             time.sleep(0.05)  # the command creates its output folder, then simulates
         assert proc.poll() is None, proc.communicate()
         proc.send_signal(signal.SIGINT)
-        stdout, stderr = proc.communicate(timeout=120)
+        # the signal may land while numba compiles the loop cold (minutes on old numba)
+        stdout, stderr = proc.communicate(timeout=600)
     finally:
         if proc.poll() is None:
             proc.kill()
