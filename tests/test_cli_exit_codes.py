@@ -19,6 +19,8 @@ from pathlib import Path
 
 import pytest
 
+from deltarobot import cli
+
 SRC = Path(__file__).resolve().parents[1] / "src"
 
 # PID with every gain zero: nothing holds the arms up, so the run diverges (the computed
@@ -188,3 +190,26 @@ def test_first_run_says_kernels_compile(tmp_path):
     again = deltarobot("ik", "0", "0", "-0.9", "--json", cwd=tmp_path, **env)
     assert again.returncode == 0, again.stderr
     assert "compiling kernels" not in again.stderr
+
+
+class _HalfBuilt:
+    """An object whose finalizer fails, as one an interrupt left half built."""
+
+    def __del__(self):
+        raise AttributeError("'_HalfBuilt' object has no attribute '_ptr'")
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="SIGINT needs POSIX")
+def test_after_ctrl_c_finalizer_errors_are_not_printed(monkeypatch):
+    # reference: a hook that records every unraisable error Python reports
+    seen: list[str] = []
+    monkeypatch.setattr(sys, "unraisablehook", lambda u: seen.append(str(u.exc_value)))
+    with cli._quiet_after_interrupt():
+        _HalfBuilt()  # before Ctrl-C: reported as usual
+        assert len(seen) == 1
+        with pytest.raises(KeyboardInterrupt):
+            signal.raise_signal(signal.SIGINT)
+        _HalfBuilt()  # after it: not reported
+    _HalfBuilt()  # nor later, up to the end of the process
+    assert len(seen) == 1
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler

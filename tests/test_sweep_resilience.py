@@ -77,6 +77,27 @@ def _count(db: Path) -> int:
         return 0
 
 
+KILL_AT = 8  #: the case at which _kill_sweep_at_case kills the sweep
+KILL_DB = "DELTAROBOT_TEST_KILL_DB"  #: env: the results file the killing worker watches
+
+
+def _kill_sweep_at_case(spec, case):
+    """A worker that, given case KILL_AT, waits until two rows are committed and then
+    kills the sweep's whole process group (the parent and both workers) with SIGKILL:
+    a kill mid-run however fast the machine (the other cases run as usual)."""
+    if case.case_id == KILL_AT:
+        deadline = time.monotonic() + 240
+        while _count(Path(os.environ[KILL_DB])) < 2 and time.monotonic() < deadline:
+            time.sleep(0.02)
+        os.killpg(os.getpgid(0), signal.SIGKILL)
+    return execute_case(spec, case)
+
+
+def _run_killed_sweep(sweep_file: str, out: str) -> None:
+    """The sweep of the test below, in a process of its own (tasks of one case)."""
+    run_sweep(load_sweep(sweep_file), out, jobs=2, batch=1, work=_kill_sweep_at_case)
+
+
 def test_killed_sweep_resumes_to_every_case_exactly_once(tmp_path):
     body = """
 [[axis]]
@@ -91,22 +112,17 @@ high = 2.0
     f = write(tmp_path, body, cases=12)
     out = tmp_path / "out"
     db = out / "results.sqlite"
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "deltarobot.cli", "sweep", str(f), "--jobs", "2",
-         "--out", str(out), "--no-summary", "--json"], env=_env(), start_new_session=True,
-        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    deadline = time.monotonic() + 240
-    try:
-        while _count(db) < 2:
-            assert proc.poll() is None, f"the sweep ended before the kill: {proc.stderr.read()}"
-            assert time.monotonic() < deadline, "no results within 240 s"
-            time.sleep(0.02)
-    finally:
-        os.killpg(proc.pid, signal.SIGKILL)  # the parent and its workers, at once
-        proc.wait()
-        proc.stderr.close()
+    env = _env()
+    env["PYTHONPATH"] = str(Path(__file__).resolve().parents[1]) + os.pathsep + env["PYTHONPATH"]
+    env[KILL_DB] = str(db)
+    code = ("import sys; from tests.test_sweep_resilience import _run_killed_sweep; "
+            "_run_killed_sweep(sys.argv[1], sys.argv[2])")
+    proc = subprocess.run([sys.executable, "-c", code, str(f), str(out)], env=env,
+                          start_new_session=True, stdout=subprocess.DEVNULL,
+                          stderr=subprocess.PIPE, text=True, timeout=600)
+    assert proc.returncode == -signal.SIGKILL, proc.stderr  # killed, not finished
     before = {r["case_id"]: r["finished_at"] for r in read_cases(db)}
-    assert 2 <= len(before) < 12, f"killed after {len(before)} of 12 cases: not mid-run"
+    assert 2 <= len(before) < 12 and KILL_AT not in before, sorted(before)
     run = run_sweep(load_sweep(f), out, jobs=2, resume=True)
     assert run.skipped == len(before) and run.ran == 12 - len(before)
     con = sqlite3.connect(db)

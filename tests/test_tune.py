@@ -7,7 +7,6 @@ import signal
 import sqlite3
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -137,25 +136,41 @@ def _finished(db: Path) -> dict[int, float | None]:
     return {int(n): v for n, v in rows}
 
 
+#: `deltarobot tune` in a process that kills itself with SIGKILL as trial KILL_AT starts
+#: (trials 0 to KILL_AT - 1 finished, one running): a kill mid-study however fast the
+#: machine
+KILL_AT = 3
+KILLED_TUNE = f"""
+import os, signal
+from deltarobot.tuning import study
+make = study.trial_objective
+def killing_objective(cfg):
+    fn = make(cfg)
+    def objective(trial):
+        if trial.number == {KILL_AT}:
+            os.kill(os.getpid(), signal.SIGKILL)
+        return fn(trial)
+    return objective
+study.trial_objective = killing_objective
+from deltarobot.cli import main
+main()
+"""
+
+
 @pytest.mark.slow
 def test_study_killed_and_resumed_loses_no_finished_trial(tmp_path):
     out = tmp_path / "study"
-    cmd = [sys.executable, "-c", "from deltarobot.cli import main; main()", "tune", "default",
-           "--controller", "pid", "--trials", "6", "--out", str(out),
-           "--validate-samples", "1", "--set", "plant.kind=model", "--set",
-           "trajectory.cycles=1"]
+    args = ["tune", "default", "--controller", "pid", "--trials", "6", "--out", str(out),
+            "--validate-samples", "1", "--set", "plant.kind=model", "--set",
+            "trajectory.cycles=1"]
     env = {**os.environ, "PYTHONPATH": SRC}
-    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE)
+    killed = subprocess.run([sys.executable, "-c", KILLED_TUNE, *args], env=env,
+                            capture_output=True, text=True, timeout=900)
+    assert killed.returncode == -signal.SIGKILL, killed.stderr
     db = out / "study.sqlite"
-    deadline = time.monotonic() + 600
-    while len(_finished(db)) < 2 and proc.poll() is None and time.monotonic() < deadline:
-        time.sleep(0.2)
-    assert proc.poll() is None, "the study ended before it could be killed"
-    os.kill(proc.pid, signal.SIGKILL)
-    proc.wait()
     before = _finished(db)
-    assert 2 <= len(before) < 6
+    assert sorted(before) == list(range(KILL_AT))  # the finished ones; trial 3 was running
+    cmd = [sys.executable, "-c", "from deltarobot.cli import main; main()", *args]
     done = subprocess.run([*cmd, "--resume"], env=env, capture_output=True, text=True,
                           timeout=900)
     assert done.returncode == 0, done.stderr

@@ -18,10 +18,14 @@ Exit status:
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
+import signal
 import sys
+import threading
 import time
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -482,11 +486,48 @@ def _announce_first_compile() -> None:
     event.register("numba:compile", _Once())
 
 
+@contextlib.contextmanager
+def _quiet_after_interrupt() -> Iterator[None]:
+    """Ctrl-C raises ``KeyboardInterrupt`` as usual; once it has, the errors that
+    finalizers of objects it left half built raise (``Exception ignored in ...``, e.g.
+    llvmlite's when the signal lands in a numba compile) are not printed, then or at
+    exit: the user asked to stop and gets one line."""
+    if (threading.current_thread() is not threading.main_thread()
+            or signal.getsignal(signal.SIGINT) is not signal.default_int_handler):
+        yield  # not ours to change (a thread, or a caller with its own handler)
+        return
+    interrupted = False
+    previous = sys.unraisablehook
+
+    def on_sigint(signum: int, frame: Any) -> None:
+        nonlocal interrupted
+        interrupted = True
+        raise KeyboardInterrupt
+
+    def on_unraisable(arg: Any) -> None:
+        if not interrupted:
+            previous(arg)
+
+    signal.signal(signal.SIGINT, on_sigint)
+    sys.unraisablehook = on_unraisable
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+        if not interrupted:  # after Ctrl-C the hook stays quiet to the end of the process
+            sys.unraisablehook = previous
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point: run the app and return its exit status (module doc).
 
     Bad input prints one line on stderr and returns 2.
     """
+    with _quiet_after_interrupt():
+        return _run(argv)
+
+
+def _run(argv: list[str] | None) -> int:
     try:
         _announce_first_compile()
         status = app(args=argv, standalone_mode=False)

@@ -363,7 +363,7 @@ def run_sweep(spec: SweepSpec | str | Path, out_dir: str | Path, *, jobs: int | 
         with _pinned_env():  # the workers start with THREAD_ENV (restored afterwards)
             pool = _Pool(jobs, dask)
             try:
-                _drive(pool, work, s, pending, batch, record)
+                _drive(pool, work, s, pending, batch, record, store.flush_due)
             finally:
                 pool.close()
         return SweepRun(out_dir=out, db=db, total=s.n_cases, ran=counts["ran"],
@@ -375,9 +375,12 @@ def run_sweep(spec: SweepSpec | str | Path, out_dir: str | Path, *, jobs: int | 
 
 
 def _drive(pool: _Pool, work: WorkFn | None, spec: SweepSpec, pending: Iterator[Case],
-           batch: int, record: Callable[[Case, dict[str, Any]], None]) -> None:
+           batch: int, record: Callable[[Case, dict[str, Any]], None],
+           tick: Callable[[], None] = lambda: None) -> None:
     """Keep up to two tasks (of `batch` cases) per worker in flight; record each case's
-    result as its task returns.
+    result as its task returns; call `tick` at least every ``COMMIT_SECONDS`` while
+    waiting (it commits the rows pending, so that a long case does not hold back the
+    rows finished before it).
 
     When a worker dies (the pool breaks), which of the cases in flight killed it is
     unknown: they run again one at a time on a fresh pool, and the one whose pool dies
@@ -404,7 +407,8 @@ def _drive(pool: _Pool, work: WorkFn | None, spec: SweepSpec, pending: Iterator[
                     submit(task)
         if not inflight:
             return
-        finished, _ = cf.wait(inflight, return_when=cf.FIRST_COMPLETED)
+        finished, _ = cf.wait(inflight, timeout=COMMIT_SECONDS, return_when=cf.FIRST_COMPLETED)
+        tick()
         broken = False
         for fut in finished:
             cases = inflight.pop(fut)

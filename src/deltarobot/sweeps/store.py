@@ -226,6 +226,12 @@ class ResultStore:
             self._pending.clear()
         self._last_commit = time.monotonic()
 
+    def flush_due(self) -> None:
+        """Commit the rows pending if ``commit_seconds`` have passed since the last
+        commit (called by a sweep while it waits for results)."""
+        if self._pending and time.monotonic() - self._last_commit >= self.commit_seconds:
+            self.flush()
+
     def count(self) -> dict[str, int]:
         self.flush()
         return dict(self.con.execute("SELECT status, COUNT(*) FROM cases GROUP BY status"))
