@@ -143,6 +143,31 @@ high = 2.0
               {k: v for k, v in ref["metrics"].items() if k not in TIMING})
 
 
+def _last_case_waits_for_the_others(spec, case):
+    """A worker whose last case waits (up to 60 s) until the rows of the cases before it
+    are committed, and reports in its `worker` column how many it saw."""
+    if case.case_id == spec.n_cases - 1:
+        deadline = time.monotonic() + 60
+        while (_count(Path(os.environ[KILL_DB])) < spec.n_cases - 1
+               and time.monotonic() < deadline):
+            time.sleep(0.02)
+    out = execute_case(spec, case)
+    out["worker"] = str(_count(Path(os.environ[KILL_DB])))
+    return out
+
+
+def test_rows_finished_before_a_long_case_are_committed_while_it_runs(tmp_path,
+                                                                      monkeypatch):
+    # reference: the rows a second sqlite3 connection sees while the sweep still runs
+    spec = load_sweep(write(tmp_path, FAILING.replace("[-1.0, 3.0e4]", "[3.0e4]").replace(
+        "mean = 0.1", "mean = 1.0"), cases=4))
+    monkeypatch.setenv(KILL_DB, str(tmp_path / "out" / "results.sqlite"))
+    run_sweep(spec, tmp_path / "out", jobs=1, batch=1, work=_last_case_waits_for_the_others)
+    rows = read_cases(tmp_path / "out")
+    assert [r["status"] for r in rows] == ["done"] * 4
+    assert rows[-1]["worker"] == "3"  # all three were on disk before the last one ended
+
+
 def test_dask_local_cluster_equals_in_process_runs(tmp_path):
     pytest.importorskip("distributed", reason="dask.distributed (the [dask] extra) missing")
     spec = load_sweep(write(tmp_path, BODY, cases=2))
