@@ -54,6 +54,17 @@ _PROTOTYPES: dict[str, tuple[Any, list[Any]]] = {
     "dr_h_bench_estimator": (ctypes.c_double, [_L, _D, ctypes.c_double]),
 }
 
+#: The MPC's functions (present in a library generated for the MPC only).
+_MPC_PROTOTYPES: dict[str, tuple[Any, list[Any]]] = {
+    "dr_controller_start": (ctypes.c_int, [_V, _D]),
+    "dr_h_mpc_counters": (None, [_V, ctypes.POINTER(_L)]),
+    "dr_h_mpc_replay": (None, [_L, _D, _D, _D, _D, _D, _D, _D, _I, _I, _I, _D]),
+}
+
+#: Names of the MPC's counters (dr_h_mpc_counters), as MPC.stats and MPC.last.
+MPC_COUNTERS = ("steps", "qp_solves", "solves", "iterations", "last_qp", "last_active",
+                "last_solves", "last_iterations", "last_status")
+
 
 def build(code: GeneratedCode, make: str = "make") -> Path:
     """Run ``make`` in the generated folder; returns the shared library's path.
@@ -95,6 +106,8 @@ class CLibrary:
         Every function of the API and the harness, with its prototype set.
     rows : int
         Reference rows a control step reads.
+    is_mpc : bool
+        The library holds the MPC (``dr_controller_start``, the counters, the replay).
     """
 
     def __init__(self, code: GeneratedCode) -> None:
@@ -107,6 +120,12 @@ class CLibrary:
             fn = getattr(self.lib, name)
             fn.restype = res
             fn.argtypes = args
+        self.is_mpc = hasattr(self.lib, "dr_controller_start")
+        if self.is_mpc:
+            for name, (res, args) in _MPC_PROTOTYPES.items():
+                fn = getattr(self.lib, name)
+                fn.restype = res
+                fn.argtypes = args
         self.rows = int(self.lib.dr_h_rows())
 
     def _batch3(self, x: object, what: str) -> np.ndarray:
@@ -171,6 +190,57 @@ class CLibrary:
         self.lib.dr_controller_init(buf)
         return buf
 
+    def mpc_counters(self, state: ctypes.Array[ctypes.c_char]) -> dict[str, int]:
+        """The MPC's counters in a dr_controller_t (:data:`MPC_COUNTERS`)."""
+        self._need_mpc()
+        out = (_L * len(MPC_COUNTERS))()
+        self.lib.dr_h_mpc_counters(state, out)
+        return dict(zip(MPC_COUNTERS, (int(v) for v in out), strict=True))
+
+    def mpc_replay(self, theta0: object, theta: object, thetadot: object, q_ref: object,
+                   qd_ref: object, qdd_ref: object) -> dict[str, np.ndarray]:
+        """Run the MPC step over recorded inputs, from a state started at `theta0`.
+
+        Parameters
+        ----------
+        theta0 : array_like (3,)
+            rad, for dr_controller_start.
+        theta, thetadot : array_like (n, 3)
+            The measurements of each step, rad and rad/s.
+        q_ref, qd_ref, qdd_ref : array_like (n, rows, 3)
+            The reference windows of each step.
+
+        Returns
+        -------
+        dict
+            ``tau`` (n, 3) N m, ``status``, ``active`` (rows active at the solution),
+            ``iterations`` (LDP working-set changes) (n,) and ``seconds`` (n,): each
+            step's wall time, s, measured in C (clock_gettime).
+        """
+        self._need_mpc()
+        th = self._batch3(theta, "theta")
+        n = len(th)
+        td = self._batch3(thetadot, "thetadot")
+        t0 = np.ascontiguousarray(theta0, dtype=np.float64)
+        refs = [np.ascontiguousarray(r, dtype=np.float64) for r in (q_ref, qd_ref, qdd_ref)]
+        if td.shape != th.shape or t0.shape != (3,) or any(
+                r.shape != (n, self.rows, 3) for r in refs):
+            raise InputError(f"mpc_replay: theta, thetadot (n, 3), theta0 (3,), the windows "
+                             f"(n, {self.rows}, 3); got {th.shape}, {td.shape}, {t0.shape}, "
+                             f"{[r.shape for r in refs]}")
+        tau = np.empty((n, 3))
+        ints = [np.empty(n, dtype=np.intc) for _ in range(3)]
+        sec = np.empty(n)
+        self.lib.dr_h_mpc_replay(n, _ptr(t0), _ptr(th), _ptr(td), *(_ptr(r) for r in refs),
+                                 _ptr(tau), *(a.ctypes.data_as(_I) for a in ints), _ptr(sec))
+        return {"tau": tau, "status": ints[0], "active": ints[1], "iterations": ints[2],
+                "seconds": sec}
+
+    def _need_mpc(self) -> None:
+        if not self.is_mpc:
+            raise InputError(f"{self.code.shared_library.name} holds no MPC (generated for "
+                             f"{self.code.controller.name!r})")
+
     def estimate(self, theta: object) -> tuple[np.ndarray, np.ndarray]:
         """Encoder and speed estimator over a sequence of true angles theta (n, 3).
 
@@ -195,10 +265,18 @@ class CController(Controller):
     library : CLibrary
         The built library of a generated folder.
 
+    Attributes
+    ----------
+    history : list of dict
+        For the MPC: its counters (:meth:`CLibrary.mpc_counters`) after each step
+        since the last reset (empty for the classical laws).
+
     Notes
     -----
     The controller's name, model robot, sample period, preview and torque limit are
-    those of the Python controller the code was generated from.
+    those of the Python controller the code was generated from. For the MPC,
+    :meth:`reset` with the first angles also calls ``dr_controller_start`` (the
+    holding torque as the commands in flight, as the Python MPC's reset does).
     """
 
     name = "c-controller"
@@ -211,9 +289,18 @@ class CController(Controller):
         self.preview = library.rows - 1
         self._state = library.new_controller_state()
         self._out = np.empty(3)
+        self.history: list[dict[str, int]] = []
 
     def reset(self, theta: np.ndarray | None = None) -> None:
-        self.library.lib.dr_controller_init(self._state)
+        lib = self.library.lib
+        lib.dr_controller_init(self._state)
+        if theta is not None and self.library.is_mpc:
+            th = np.ascontiguousarray(theta, dtype=np.float64)
+            st = lib.dr_controller_start(self._state, _ptr(th))
+            if st != 0:
+                raise DeltaError(f"{self.name}: the model cannot be evaluated at theta = "
+                                 f"{np.round(th, 6).tolist()} rad (status {st})")
+        self.history = []
 
     def compute(self, theta: np.ndarray, thetadot: np.ndarray, q_ref: np.ndarray,
                 qd_ref: np.ndarray, qdd_ref: np.ndarray) -> np.ndarray:
@@ -227,8 +314,12 @@ class CController(Controller):
         st = self.library.lib.dr_controller_step(self._state, _ptr(th), _ptr(td),
                                                  _ptr(refs[0]), _ptr(refs[1]),
                                                  _ptr(refs[2]), _ptr(self._out))
+        if self.library.is_mpc:
+            self.history.append(self.library.mpc_counters(self._state))
         if st != 0:
-            raise DeltaError(f"{self.name}: the model cannot be evaluated at theta = "
+            what = ("the step failed" if self.library.is_mpc
+                    else "the model cannot be evaluated")
+            raise DeltaError(f"{self.name}: {what} at theta = "
                              f"{np.round(th, 6).tolist()} rad (status {st})")
         return self._out.copy()
 

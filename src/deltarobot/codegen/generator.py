@@ -23,7 +23,9 @@ from typing import Any
 
 from .. import __version__
 from ..control import make
+from ..control.base import Controller
 from ..control.classical import LawController
+from ..control.mpc import MPC
 from ..errors import ConfigError, InputError
 from ..robot import P_EXACT, DeltaRobot, load_robot
 from ..sensors import SensorModel
@@ -34,11 +36,14 @@ from .estimator_c import ESTIMATOR_STRUCT, estimator_c
 from .harness_c import harness_c
 from .kinematics_c import KINEMATICS_C, POSE_TYPE_C
 from .laws_c import LawSpec, law_spec
+from .mpc_c import mpc_spec
 
-__all__ = ["COMPILED_LAWS", "GeneratedCode", "generate"]
+__all__ = ["COMPILED_LAWS", "CONTROLLERS", "GeneratedCode", "generate"]
 
-#: Controller names with a C emitter.
+#: The classical laws with a C emitter.
 COMPILED_LAWS = ("pid", "pd-gravity", "computed-torque", "lyapunov-pd")
+#: Controller names with a C emitter (the laws and the MPC).
+CONTROLLERS = (*COMPILED_LAWS, "mpc")
 
 #: The FK case tolerances of deltarobot.kinematics.forward (relative to lb^2).
 _TANGENT_TOL = 1e-14
@@ -118,7 +123,7 @@ class GeneratedCode:
     header, source, harness, makefile, readme : Path
     rows : int
         Reference rows a control step reads (``DR_REF_ROWS``).
-    controller : LawController
+    controller : LawController or MPC
         The Python controller whose law, gains and options were compiled.
     sensors : SensorModel
         The encoder and estimator settings compiled.
@@ -132,8 +137,9 @@ class GeneratedCode:
     makefile: Path
     readme: Path
     rows: int
-    controller: LawController
+    controller: Controller
     sensors: SensorModel
+    spec: LawSpec
 
     @property
     def shared_library(self) -> Path:
@@ -153,23 +159,23 @@ def c_name(robot: str, controller: str) -> str:
 
 
 def _controller(robot: DeltaRobot, controller: Any, ts: float,
-                options: dict[str, Any]) -> LawController:
-    if isinstance(controller, LawController):
+                options: dict[str, Any]) -> LawController | MPC:
+    if isinstance(controller, LawController | MPC):
         if options:
             raise InputError("options apply to a controller given by name, not to a "
                              f"{type(controller).__name__} instance")
         return controller
     if not isinstance(controller, str):
         raise InputError(f"controller = {controller!r}; valid: one of "
-                         f"{', '.join(COMPILED_LAWS)} or a classical controller object")
-    if controller not in COMPILED_LAWS:
+                         f"{', '.join(CONTROLLERS)} or such a controller object")
+    if controller not in CONTROLLERS:
         raise ConfigError(f"controller {controller!r} has no C generator; valid: "
-                          f"{', '.join(COMPILED_LAWS)}")
+                          f"{', '.join(CONTROLLERS)}")
     try:
         ctrl = make(controller, robot, ts, **options)
-    except ValueError as exc:
+    except (ValueError, TypeError) as exc:
         raise ConfigError(str(exc)) from None
-    assert isinstance(ctrl, LawController)
+    assert isinstance(ctrl, LawController | MPC)
     return ctrl
 
 
@@ -182,10 +188,14 @@ def generate(robot: DeltaRobot | str, controller: Any = "computed-torque",
     ----------
     robot : DeltaRobot or str
         The controller's model of the robot (a preset name or robot file is loaded).
-    controller : str or LawController
-        ``"pid"``, ``"pd-gravity"``, ``"computed-torque"`` or ``"lyapunov-pd"`` (built
-        with ``options``, as :func:`deltarobot.control.make` does), or such a
-        controller already built: its gains and options are compiled in.
+    controller : str, LawController or MPC
+        ``"pid"``, ``"pd-gravity"``, ``"computed-torque"``, ``"lyapunov-pd"`` or
+        ``"mpc"`` (built with ``options``, as :func:`deltarobot.control.make` does),
+        or such a controller already built: its gains, options and (MPC) designed
+        matrices are compiled in. The MPC's C supports the feedback-linearized model
+        with the own LDP solver, any horizon and compute delay, the offset-free
+        estimator, the friction feed-forward and the torque-rate limit; not ``dob``,
+        ``state_bounds``, ``model="linearized"`` or another solver.
     out : path
         Folder to write (created).
     ts : float
@@ -195,7 +205,8 @@ def generate(robot: DeltaRobot | str, controller: Any = "computed-torque",
         20-bit motor-side encoders, ``"bdf2"``, no filter). Its noise and delay
         describe a simulated plant and are not compiled.
     **options
-        Controller options (``outer="pd"``, ``wn=...``, ``kp=...``, ``lead=...``).
+        Controller options (``outer="pd"``, ``wn=...``, ``kp=...``, ``lead=...``;
+        for the MPC ``horizon``, ``delay``, ``du_max``, ...).
 
     Returns
     -------
@@ -204,8 +215,8 @@ def generate(robot: DeltaRobot | str, controller: Any = "computed-torque",
     Raises
     ------
     ConfigError
-        An unknown controller or option, or a robot the C cannot express (Stribeck
-        friction).
+        An unknown controller or option, an MPC option the C does not support, or a
+        robot the C cannot express (Stribeck friction).
     """
     if not (isinstance(ts, int | float) and math.isfinite(ts) and ts > 0):
         raise InputError(f"ts = {ts!r} s; valid: a positive number of seconds")
@@ -213,7 +224,7 @@ def generate(robot: DeltaRobot | str, controller: Any = "computed-torque",
     ctrl = _controller(rob, controller, float(ts), options)
     rob = ctrl.robot
     sens = sensors if sensors is not None else SensorModel()
-    spec = law_spec(ctrl)
+    spec = mpc_spec(ctrl) if isinstance(ctrl, MPC) else law_spec(ctrl)
     name = c_name(rob.name, ctrl.name + ("-pd" if getattr(ctrl, "outer", "") == "pd" else ""))
     header, source = _sources(rob, ctrl, spec, sens, name)
     folder = Path(out)
@@ -225,14 +236,14 @@ def generate(robot: DeltaRobot | str, controller: Any = "computed-torque",
     }
     paths["header"].write_text(header)
     paths["source"].write_text(source)
-    paths["harness"].write_text(harness_c(name))
+    paths["harness"].write_text(harness_c(name, mpc=isinstance(ctrl, MPC)))
     paths["makefile"].write_text(makefile(name))
     paths["readme"].write_text(readme(name, rob, spec, sens, ctrl.ts))
     return GeneratedCode(folder, name, paths["header"], paths["source"], paths["harness"],
-                         paths["makefile"], paths["readme"], spec.rows, ctrl, sens)
+                         paths["makefile"], paths["readme"], spec.rows, ctrl, sens, spec)
 
 
-def _banner(rob: DeltaRobot, ctrl: LawController, spec: LawSpec, sens: SensorModel) -> str:
+def _banner(rob: DeltaRobot, ctrl: Controller, spec: LawSpec, sens: SensorModel) -> str:
     rod = "exact" if rob.packed[P_EXACT] != 0.0 else "lumped"
     enc = (f"{sens.encoder_bits} bits per motor revolution" if sens.encoder_bits
            else "ideal (no quantization)")
@@ -246,7 +257,7 @@ def _banner(rob: DeltaRobot, ctrl: LawController, spec: LawSpec, sens: SensorMod
             "SI units: m, rad, s, kg, N m.")
 
 
-def _sources(rob: DeltaRobot, ctrl: LawController, spec: LawSpec, sens: SensorModel,
+def _sources(rob: DeltaRobot, ctrl: Controller, spec: LawSpec, sens: SensorModel,
              name: str) -> tuple[str, str]:
     guard = f"DR_{name.upper()}_H"
     banner = _banner(rob, ctrl, spec, sens)
@@ -258,7 +269,8 @@ def _sources(rob: DeltaRobot, ctrl: LawController, spec: LawSpec, sens: SensorMo
         f"#define DR_TS_S {ctrl.ts!r} /* sample period the gains were made for, s */",
         f"#define DR_THETA_MIN_RAD ({rob.limits.theta_min!r}) /* [limits] theta_min */",
         f"#define DR_THETA_MAX_RAD ({rob.limits.theta_max!r}) /* [limits] theta_max */",
-        _STATUS, spec.struct, ESTIMATOR_STRUCT, _API, "#ifdef __cplusplus", "}", "#endif", "",
+        _STATUS, spec.struct, ESTIMATOR_STRUCT, _API, spec.api, "#ifdef __cplusplus", "}",
+        "#endif", "",
         f"#endif /* {guard} */", ""])
     exact = rob.packed[P_EXACT] != 0.0
     est_consts, est_code = estimator_c(rob, sens, ctrl.ts)

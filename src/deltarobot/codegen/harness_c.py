@@ -127,6 +127,68 @@ double dr_h_bench_estimator(long n, const double theta[3], double step)
 """
 
 
-def harness_c(name: str) -> str:
-    """The harness source for the generated files `name`.c / `name`.h."""
-    return _TEMPLATE.replace("@NAME@", name)
+_MPC = r"""
+/* The MPC's counters: steps, qp_steps, solves, iterations, then the last step's qp,
+   active, solves, iterations, status. */
+void dr_h_mpc_counters(const dr_controller_t *c, long out[9])
+{
+    out[0] = c->steps;
+    out[1] = c->qp_steps;
+    out[2] = c->solves;
+    out[3] = c->iterations;
+    out[4] = c->last_qp;
+    out[5] = c->last_active;
+    out[6] = c->last_solves;
+    out[7] = c->last_iterations;
+    out[8] = c->last_status;
+}
+
+static double dr__h_now(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+/* Replay n recorded steps from a state started at theta0 (dr_controller_init and
+   dr_controller_start): step k reads theta[3k..], thetadot[3k..] and the reference
+   windows q[3 R k..] (R = DR_REF_ROWS rows each), writes the command tau[3k..], its
+   status, its active rows and LDP iterations, and its wall time, s (one clock read
+   per step: the step itself is timed, the replay loop around it is not). */
+void dr_h_mpc_replay(long n, const double theta0[3], const double *theta,
+                     const double *thetadot, const double *q, const double *qd,
+                     const double *qdd, double *tau, int *status, int *active, int *iters,
+                     double *seconds)
+{
+    static dr_controller_t c; /* large: kept off the stack */
+    long k;
+    const long w = 3L * DR_REF_ROWS;
+    double t0, t1;
+    dr_controller_init(&c);
+    (void)dr_controller_start(&c, theta0);
+    t0 = dr__h_now();
+    for (k = 0; k < n; ++k) {
+        status[k] = dr_controller_step(&c, theta + 3 * k, thetadot + 3 * k, q + w * k,
+                                       qd + w * k, qdd + w * k, tau + 3 * k);
+        t1 = dr__h_now();
+        seconds[k] = t1 - t0;
+        t0 = t1;
+        active[k] = c.last_active;
+        iters[k] = c.last_iterations;
+    }
+}
+"""
+
+
+def harness_c(name: str, mpc: bool = False) -> str:
+    """The harness source for the generated files `name`.c / `name`.h (`mpc`: with the
+    MPC's counters and a timed replay of recorded steps; POSIX clock_gettime)."""
+    text = _TEMPLATE.replace("@NAME@", name)
+    if not mpc:
+        return text
+    text = text.replace('#include "' + name + '.h"\n\n#include <stddef.h>',
+                        '#define _POSIX_C_SOURCE 199309L /* clock_gettime, for timing */\n'
+                        '#include "' + name + '.h"\n\n#include <stddef.h>\n#include <time.h>')
+    text = text.replace("    dr_controller_t c;\n    double q[", "    static dr_controller_t c;\n"
+                        "    double q[")
+    return text + _MPC

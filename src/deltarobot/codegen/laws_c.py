@@ -34,7 +34,7 @@ from ..control.laws import (
 from ..errors import ConfigError
 from .constants import Constant
 
-__all__ = ["LawSpec", "law_spec"]
+__all__ = ["FRICTION_C", "LawSpec", "law_spec"]
 
 _GAIN_UNITS = {  # (kp, ki, kd) units: computed torque's outer loop acts on acceleration
     KIND_CT: ("1/s^2", "1/s^3", "1/s"),
@@ -68,16 +68,23 @@ class LawSpec:
         ``dr_controller_init`` and ``dr_controller_step`` (for the .c file).
     description : str
         One line naming the law and its settings.
+    api : str
+        Prototypes beyond dr_controller_init / dr_controller_step (for the header).
+    sizes : dict
+        Sizes of the generated data (the MPC's matrices), for the README.
     """
 
     def __init__(self, kind: int, rows: int, constants: list[Constant], struct: str,
-                 code: str, description: str) -> None:
+                 code: str, description: str, api: str = "",
+                 sizes: dict[str, int] | None = None) -> None:
         self.kind = kind
         self.rows = rows
         self.constants = constants
         self.struct = struct
         self.code = code
         self.description = description
+        self.api = api
+        self.sizes = dict(sizes or {})
 
 
 def _ahead(name: str, i0: int, last: int, axis: str) -> str:
@@ -215,7 +222,7 @@ def law_spec(ctrl: LawController) -> LawSpec:
     add("}")
     code = "\n".join(lines) + "\n"
     if want_h:
-        code = _FRICTION + code
+        code = FRICTION_C + code
     code = _ABS + code if integral else code
     iunit = "rad/s^2" if kind == KIND_CT else "N m"
     desc = _describe(ctrl, kind, lead, ff)
@@ -229,7 +236,7 @@ static double dr__abs(double x)
 }
 """
 
-_FRICTION = r"""
+FRICTION_C = r"""
 /* Friction torque of one joint at speed w (rad/s), N m: viscous plus Coulomb, sgn
    smoothed as tanh(w / eps) (exactly +/-1 in double beyond |w / eps| = 19.1). */
 static double dr__friction(double w)
