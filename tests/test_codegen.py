@@ -307,7 +307,7 @@ def test_cli_writes_the_folder(tmp_path):
 
 def test_cli_bad_input_is_one_line_exit_2(tmp_path):
     env = dict(os.environ, PYTHONPATH=str(_src()))
-    for args, msg in ((["--controller", "mpc"], "no C generator"),
+    for args, msg in ((["--controller", "adaptive"], "no C generator"),
                       (["--set", "outer=pi"], "outer"),
                       (["--robot", "nosuch"], "nosuch")):
         proc = subprocess.run([sys.executable, "-c", "import sys; from deltarobot.cli import "
@@ -337,8 +337,8 @@ def test_generate_rejects_bad_arguments(tmp_path):
 
     with pytest.raises(InputError, match="ts = -1"):
         generate("lab", "pid", tmp_path, ts=-1)
-    with pytest.raises(ConfigError, match="'mpc' has no C generator"):
-        generate("lab", "mpc", tmp_path)
+    with pytest.raises(ConfigError, match="'adaptive' has no C generator"):
+        generate("lab", "adaptive", tmp_path)
     with pytest.raises(ConfigError, match="outer"):
         generate("lab", "computed-torque", tmp_path, outer="pi")
     ctrl = control.make("pid", dr.load_robot("lab"))

@@ -15,8 +15,8 @@ __all__ = ["codegen", "parse_option"]
 
 
 def parse_option(text: str) -> tuple[str, Any]:
-    """``KEY=VALUE`` -> (key, value): a number, a bool (true/false), a list of three
-    numbers (``1,2,3``) or a string."""
+    """``KEY=VALUE`` -> (key, value): an integer (``horizon=20``), a number, a bool
+    (true/false), a list of three numbers (``1,2,3``) or a string."""
     if "=" not in text:
         raise ConfigError(f"--set {text!r}: expected KEY=VALUE (e.g. outer=pd, wn=80)")
     key, raw = (s.strip() for s in text.split("=", 1))
@@ -26,6 +26,8 @@ def parse_option(text: str) -> tuple[str, Any]:
     try:
         if "," in raw:
             return key, [float(v) for v in raw.split(",")]
+        if raw.lstrip("+-").isdigit():
+            return key, int(raw)
         return key, float(raw)
     except ValueError:
         return key, raw
@@ -35,7 +37,7 @@ def codegen(
     robot: Annotated[str, typer.Option("--robot", "-r", help="Preset name or robot TOML "
                                        "file (the controller's model).")] = "rl5-1450",
     controller: Annotated[str, typer.Option(
-        "--controller", "-c", help="pid, pd-gravity, computed-torque or lyapunov-pd.")
+        "--controller", "-c", help="pid, pd-gravity, computed-torque, lyapunov-pd or mpc.")
     ] = "computed-torque",
     out: Annotated[Path | None, typer.Option(
         "--out", "-o", help="Folder to write (default ./deltarobot-out/codegen-<timestamp>/)."
@@ -53,11 +55,16 @@ def codegen(
         "--velocity-cutoff", help="Low-pass on the speed estimate, Hz (default none).")
     ] = None,
     build: Annotated[bool, typer.Option("--build/--no-build",
-                                        help="Run make in the folder.")] = False,
+                                        help="Run make in the folder (the MPC: also time "
+                                             "its step, into the README).")] = False,
     as_json: Annotated[bool, typer.Option("--json", help="Print what was written as "
                                           "JSON.")] = False,
 ) -> None:
-    """Write dependency-free C99 of a robot's model and a controller (+ Makefile)."""
+    """Write dependency-free C99 of a robot's model and a controller (+ Makefile).
+
+    The MPC (``--controller mpc``) is the feedback-linearized one with the project's
+    LDP solver; ``--set horizon=20``, ``delay=1``, ``du_max=...``,
+    ``offset_free=false``, ``friction_feedforward=false`` are supported."""
     from ..sensors import SensorModel
     from .binding import build as run_make
     from .generator import generate
@@ -75,6 +82,8 @@ def codegen(
     files = [code.header, code.source, code.harness, code.makefile, code.readme]
     if build:
         files += [run_make(code), code.static_library]
+        if code.spec.sizes.get("horizon"):
+            _time_mpc(code)
     doc: dict[str, Any] = {"robot": code.controller.robot.name, "controller": code.controller.name,
            "name": code.name, "folder": str(code.folder), "reference_rows": code.rows,
            "files": [p.name for p in files]}
@@ -84,3 +93,15 @@ def codegen(
     typer.echo(f"wrote {code.folder}/ ({', '.join(doc['files'])})")
     if not build:
         typer.echo(f"  build: make -C {code.folder}")
+
+
+def _time_mpc(code: Any) -> None:
+    """Time the built MPC step on pick cycles and write the figures into the README."""
+    from .binding import CLibrary
+    from .buildfiles import readme
+    from .mpc_timing import measure
+
+    rows = measure(CLibrary(code))
+    ctrl = code.controller
+    code.readme.write_text(readme(code.name, ctrl.robot, code.spec, code.sensors, ctrl.ts,
+                                  timing=rows))

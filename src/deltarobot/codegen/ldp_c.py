@@ -13,7 +13,9 @@ int iter_limit, int *iterations)``: ``G`` row major ``rows x DR_LDP_N``; ``sense
 the warm start in, the active set out (0 inactive, 1 upper, 3 lower bound active);
 ``lam`` the multipliers (> 0 upper, < 0 lower); returns ``DR_LDP_OPTIMAL`` (1),
 ``DR_LDP_INFEASIBLE`` (-1) or ``DR_LDP_ITERATION_LIMIT`` (-4). The work struct is
-the caller's (no heap, no static state); of the C library only ``sqrt``.
+the caller's (no heap, no static state); of the C library only ``sqrt`` (and
+``memset``, which gcc emits for zeroing loops; GCC requires every environment,
+freestanding ones included, to provide it).
 """
 
 from __future__ import annotations

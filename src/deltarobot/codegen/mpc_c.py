@@ -650,7 +650,8 @@ def mpc_spec(ctrl: MPC) -> LawSpec:
     desc = _describe(ctrl)
     rows = ctrl.preview + 1
     return LawSpec(KIND_MPC_C, rows, consts, struct, body, desc, api=MPC_API,
-                   sizes={**sizes, "npar": npar, "rows": m})
+                   sizes={**sizes, "npar": npar, "rows": m, "horizon": N,
+                          "iter_limit": LDP_ITER_LIMIT})
 
 
 def _describe(ctrl: MPC) -> str:

@@ -1,0 +1,95 @@
+"""Time the generated MPC step on this machine over pick cycles.
+
+:func:`measure` closes the loop of a pick cycle on the reduced-model plant with the C
+step (through ctypes, the Python loop of :func:`deltarobot.simulate`), records every
+step's inputs, then replays them inside C (the harness' ``dr_h_mpc_replay``, one
+clock read per step) several times; a step's time is its fastest replay (the machine
+may be shared: the fastest of several runs leaves out the time slices of other
+processes). The cycles: the nominal one and a faster one on which the torque box is
+active, so that the working-set loop and the LDP solver are timed too.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from ..control.base import Controller
+from ..errors import DeltaError
+from .binding import CController, CLibrary
+
+__all__ = ["measure"]
+
+
+class _Recording(Controller):
+    """A controller whose inputs are recorded."""
+
+    def __init__(self, inner: Controller) -> None:
+        super().__init__(inner.robot, inner.ts)
+        self.inner = inner
+        self.preview = inner.preview
+        self.log: list[tuple[np.ndarray, ...]] = []
+        self.theta0 = np.zeros(3)
+
+    def reset(self, theta: np.ndarray | None = None) -> None:
+        self.inner.reset(theta)
+        if theta is not None:
+            self.theta0 = np.array(theta, dtype=np.float64)
+        self.log = []
+
+    def compute(self, theta: Any, thetadot: Any, q_ref: Any, qd_ref: Any,
+                qdd_ref: Any) -> np.ndarray:
+        self.log.append(tuple(np.array(a, dtype=np.float64) for a in
+                              (theta, thetadot, q_ref, qd_ref, qdd_ref)))
+        return self.inner.compute(theta, thetadot, q_ref, qd_ref, qdd_ref)
+
+
+def measure(library: CLibrary, cycle_times: tuple[float, ...] = (0.4, 0.3),
+            repeat: int = 5) -> list[dict[str, Any]]:
+    """The C MPC step's time and work over pick cycles of the controller's robot.
+
+    Parameters
+    ----------
+    library : CLibrary
+        A built MPC folder.
+    cycle_times : tuple of float
+        Pick-and-place cycle times, s (25/305/25 mm, one cycle, 0.05 s hold).
+    repeat : int
+        Replays of the recorded steps; each step's time is its fastest.
+
+    Returns
+    -------
+    list of dict
+        Per cycle: ``cycle_time`` (s), ``steps``, ``qp_steps`` (steps that solved a
+        QP), ``median_s``, ``p99_s``, ``max_s`` (step time, s), ``max_iterations``
+        (LDP working-set changes in a step), ``max_solves`` (LDP solves in a step).
+    """
+    from ..sensors import SensorModel
+    from ..simulate import simulate
+    from ..trajectory.pick_place import pick_and_place
+
+    if not library.is_mpc:
+        raise DeltaError("measure: the library holds no MPC")
+    robot = library.code.controller.robot
+    rows: list[dict[str, Any]] = []
+    for tc in cycle_times:
+        rec = _Recording(CController(library))
+        traj = pick_and_place(robot, cycle_time=tc)
+        simulate(robot, rec, traj, plant="model", sensors=SensorModel(), hold=0.05)
+        th, td, q, qd, qdd = (np.stack(x) for x in zip(*rec.log, strict=True))
+        hist = rec.inner.history  # type: ignore[attr-defined]
+        best = None
+        for _ in range(max(1, int(repeat))):
+            out = library.mpc_replay(rec.theta0, th, td, q, qd, qdd)
+            best = out["seconds"] if best is None else np.minimum(best, out["seconds"])
+        assert best is not None
+        rows.append({
+            "cycle_time": float(tc), "steps": len(best),
+            "qp_steps": int(sum(h["last_qp"] for h in hist)),
+            "median_s": float(np.median(best)), "p99_s": float(np.percentile(best, 99)),
+            "max_s": float(best.max()),
+            "max_iterations": int(max(h["last_iterations"] for h in hist)),
+            "max_solves": int(max(h["last_solves"] for h in hist)),
+        })
+    return rows
