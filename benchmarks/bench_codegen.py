@@ -12,6 +12,16 @@ tanh) per call. A user scales these to an MCU: the generated code's own instruct
 are mostly double-precision loads, multiplies and adds, plus the target's cost of each
 library call.
 
+The MPC (the default one: horizon 20, compute delay 1, offset-free, own LDP solver) is
+timed per step over pick cycles closed by its C step on the reduced-model plant
+(:func:`deltarobot.codegen.mpc_timing.measure`: the recorded steps replayed in C five
+times, each step's fastest wall time; the nominal 0.40 s cycle, on which no constraint
+is active, and a 0.30 s one, on which the torque box is): median, 99th percentile and
+maximum. Its operation count is callgrind's instructions per step over the replayed
+0.30 s cycle (two replay counts, their difference), with the C library calls per
+step; the numba step it transcribes is timed on the same replay for reference (mean
+per step, a compiled loop); and the sizes of its generated source and object code.
+
     python benchmarks/bench_codegen.py      (or benchmarks/run.py --only codegen)
 """
 
@@ -97,10 +107,13 @@ def _time(fn, n: int, repeat: int = 21) -> float:
     return best
 
 
-def _callgrind(exe: Path, n: int, what: int, out: Path) -> tuple[int, dict[str, int]]:
-    """(instructions executed, {C library function: calls from the dr_* code})."""
+def _callgrind(exe: Path, n: int, what: int, out: Path,
+               argv: list[str] | None = None) -> tuple[int, dict[str, int]]:
+    """(instructions executed, {C library function: calls from the dr_* code}); the
+    program's arguments `argv` (default: n, what)."""
+    args = argv if argv is not None else [str(n), str(what)]
     subprocess.run(["valgrind", "--tool=callgrind", f"--callgrind-out-file={out}", str(exe),
-                    str(n), str(what)], check=True, capture_output=True)
+                    *args], check=True, capture_output=True)
     text = out.read_text()
     m = re.search(r"^(?:summary|totals):\s+(\d+)", text, re.M)
     names: dict[str, str] = {}
@@ -121,7 +134,7 @@ def _callgrind(exe: Path, n: int, what: int, out: Path) -> tuple[int, dict[str, 
         elif line.startswith("cfn="):
             cfn = resolve(line[4:])
         elif line.startswith("calls=") and fn.startswith("dr_") and not cfn.startswith("dr_"):
-            name = re.sub(r"^__|_fma$|_avx2$|_sse2$", "", cfn)
+            name = re.sub(r"^__|_(?:fma|avx2|sse2|evex)\w*$", "", cfn)
             calls[name] = calls.get(name, 0) + int(line[6:].split()[0])
     return (int(m.group(1)) if m else -1), calls
 
@@ -176,6 +189,138 @@ def _numba_reference(robot: dr.DeltaRobot, state, n: int) -> tuple[float, float]
     return step, both
 
 
+_MPC_DRIVER = r"""
+#include <stdio.h>
+#include <stdlib.h>
+#include "@NAME@.h"
+void dr_h_mpc_replay(long n, const double theta0[3], const double *theta,
+                     const double *thetadot, const double *q, const double *qd,
+                     const double *qdd, double *tau, int *status, int *active, int *iters,
+                     double *seconds);
+static double *take(FILE *f, long n)
+{
+    double *a = malloc(sizeof(double) * (size_t)n);
+    if (!a || fread(a, sizeof(double), (size_t)n, f) != (size_t)n) {
+        exit(2);
+    }
+    return a;
+}
+int main(int argc, char **argv)
+{
+    FILE *f = fopen(argv[1], "rb");
+    const int reps = atoi(argv[2]);
+    double hdr;
+    long n, w, r;
+    double *t0, *th, *td, *q, *qd, *qdd, *tau, acc = 0.0;
+    int *st, *ac, *it;
+    if (!f || fread(&hdr, sizeof(double), 1, f) != 1) {
+        return 2;
+    }
+    n = (long)hdr;
+    w = 3L * DR_REF_ROWS * n;
+    t0 = take(f, 3);
+    th = take(f, 3 * n);
+    td = take(f, 3 * n);
+    q = take(f, w);
+    qd = take(f, w);
+    qdd = take(f, w);
+    tau = malloc(sizeof(double) * 3 * (size_t)n);
+    st = malloc(sizeof(int) * (size_t)n);
+    ac = malloc(sizeof(int) * (size_t)n);
+    it = malloc(sizeof(int) * (size_t)n);
+    for (r = 0; r < reps; ++r) {
+        dr_h_mpc_replay(n, t0, th, td, q, qd, qdd, tau, st, ac, it, NULL);
+        acc += tau[3 * n - 1];
+    }
+    printf("%g\n", acc);
+    return 0;
+}
+"""
+
+
+def _mpc_rows(robot: dr.DeltaRobot, tmp: str, grind: bool, quick: bool) -> list[dict]:
+    """The generated MPC: step times over pick cycles, operation count, sizes."""
+    from numba import njit
+
+    from deltarobot.codegen.mpc_timing import measure, record
+    from deltarobot.control.mpc.step import mpc_step
+
+    folder = Path(tmp) / "mpc"
+    code = generate(robot, "mpc", folder)
+    build(code)
+    lib = CLibrary(code)
+    rows: list[dict] = []
+    for r in measure(lib, (0.4, 0.3), repeat=3 if quick else 5):
+        label = f"C MPC step, pick cycle {r['cycle_time']:g} s"
+        note = (f"{r['steps']} steps, {r['qp_steps']} with a QP; at most "
+                f"{r['max_solves']} LDP solves, {r['max_iterations']} working-set changes "
+                "in a step")
+        rows.append({"name": f"{label}: median", "value": r["median_s"] * 1e6, "unit": "us",
+                     "note": note})
+        rows.append({"name": f"{label}: 99th percentile", "value": r["p99_s"] * 1e6,
+                     "unit": "us"})
+        rows.append({"name": f"{label}: max", "value": r["max_s"] * 1e6, "unit": "us"})
+    rec = record(lib, 0.3)
+    args = [np.ascontiguousarray(rec[k]) for k in ("theta0", "theta", "thetadot", "q", "qd",
+                                                   "qdd")]
+    n = len(args[1])
+    # the C replay and the numba step on the same inputs, mean per step (whole loop)
+    c_mean = _time(lambda k: [lib.mpc_replay(*args, timed=False) for _ in range(k)],
+                   3 if quick else 10, repeat=5) / n
+    py = dr.control.make("mpc", robot)
+
+    @njit(cache=False)
+    def replay(prm, index, reals, ints, sense, th, td, q, qd, qdd, out):
+        for k in range(th.shape[0]):
+            mpc_step(prm, index, reals, ints, sense, th[k], td[k], q[k], qd[k], qdd[k], out)
+
+    def numba_replay(k: int) -> None:
+        for _ in range(k):
+            py.reset(args[0])
+            replay(robot.packed, *py.kernel_args[:3], py.kernel_args[3], *args[1:],
+                   np.empty(3))
+
+    nb_mean = _time(numba_replay, 3 if quick else 10, repeat=5) / n
+    rows.append({"name": "C MPC step, pick cycle 0.3 s: mean (whole replay)",
+                 "value": c_mean * 1e6, "unit": "us"})
+    rows.append({"name": "numba MPC step, same replay: mean (reference)",
+                 "value": nb_mean * 1e6, "unit": "us"})
+    if grind:
+        data = folder / "replay.bin"
+        with open(data, "wb") as f:
+            np.array([float(n)]).tofile(f)
+            for a in args:
+                np.asarray(a, dtype=np.float64).tofile(f)
+        (folder / "driver.c").write_text(_MPC_DRIVER.replace("@NAME@", code.name))
+        exe = folder / "driver"
+        subprocess.run(["gcc", "-std=c99", "-O2", "-o", str(exe), str(folder / "driver.c"),
+                        str(code.source), str(code.harness), "-lm"], check=True)
+        ir1, c1 = _callgrind_args(exe, [str(data), "1"], folder / "cg.m1")
+        ir2, c2 = _callgrind_args(exe, [str(data), "3"], folder / "cg.m3")
+        per = {k: (c2.get(k, 0) - c1.get(k, 0)) / (2 * n) for k in sorted(set(c1) | set(c2))}
+        libm = ", ".join(f"{v:.3g} {k}" for k, v in per.items() if v > 0) or "none"
+        rows.append({"name": "C MPC step: instructions per step (callgrind, 0.3 s cycle)",
+                     "value": (ir2 - ir1) / (2 * n), "unit": "instr",
+                     "note": f"C library calls per step: {libm}"})
+    obj = folder / f"{code.name}.o"
+    rows.append({"name": "C MPC: generated .c + .h", "value": (code.source.stat().st_size
+                 + code.header.stat().st_size) / 1024, "unit": "kB",
+                 "note": f"{code.spec.sizes['doubles']} doubles, "
+                         f"{code.spec.sizes['indices']} indices of constants"})
+    if shutil.which("size") and obj.exists():
+        out = subprocess.run(["size", str(obj)], capture_output=True, text=True,
+                             check=True).stdout.split("\n")[1].split()
+        rows.append({"name": "C MPC: object code text + data (gcc -O2, x86-64)",
+                     "value": (int(out[0]) + int(out[1])) / 1024, "unit": "kB",
+                     "note": f"bss {int(out[2])} B"})
+    return rows
+
+
+def _callgrind_args(exe: Path, argv: list[str], out: Path) -> tuple[int, dict[str, int]]:
+    """_callgrind with the program's own arguments."""
+    return _callgrind(exe, 0, 0, out, argv)
+
+
 def run(quick: bool = False) -> list[dict]:
     if shutil.which("gcc") is None or shutil.which("make") is None:
         return [{"name": "generated C (gcc or make missing: not measured)", "value": float(
@@ -222,6 +367,7 @@ def run(quick: bool = False) -> list[dict]:
                     rows.append({"name": "C inverse + computed-torque (pid): instructions",
                                  "value": ins, "unit": "instr",
                                  "note": f"C library calls: {libm}"})
+        rows += _mpc_rows(robot, tmp, grind, quick)
     return rows
 
 

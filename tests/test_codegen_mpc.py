@@ -231,6 +231,39 @@ def test_cli_writes_the_mpc_folder(tmp_path):
     assert "DR_MPC_SOLVE_LIMIT" in readme and "interrupt" in readme
 
 
+def test_readme_interrupt_example_compiles_for_the_mpc(default_mpc, tmp_path):
+    lib, _ = default_mpc
+    code = lib.code
+    readme = code.readme.read_text()
+    assert "dr_controller_start" in readme and "DR_MPC_ITER_LIMIT` = 2000" in readme
+    example = readme.split("```c\n", 1)[1].split("```", 1)[0]
+    stubs = ("#include <stdint.h>\n"
+             "static void read_encoders(int64_t c[3]) { c[0] = c[1] = c[2] = 0; }\n"
+             "static void fault_stop(void) {}\n"
+             "static void write_torque_commands(const double t[3]) { (void)t; }\n"
+             "static void advance_reference(void) {}\n")
+    src = tmp_path / "isr.c"
+    src.write_text(stubs + example)
+    proc = subprocess.run(["gcc", *FLAGS, "-I", str(code.folder), "-c", str(src), "-o",
+                           str(tmp_path / "isr.o")], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+
+
+def test_cli_build_times_the_mpc_into_the_readme(tmp_path):
+    _toolchain()
+    from deltarobot.cli import main
+
+    out = tmp_path / "gen"
+    assert main(["codegen", "--controller", "mpc", "--build", "-o", str(out)]) == 0
+    readme = (out / "README.md").read_text()
+    table = readme.split("| cycle |", 1)[1]
+    rows = [ln for ln in table.splitlines() if ln.startswith("| 0.")]
+    assert [r.split("|")[1].strip() for r in rows] == ["0.4 s", "0.3 s"]
+    # the faster cycle makes the QP active: steps with a QP and LDP changes counted
+    qp, changes = (int(rows[1].split("|")[i]) for i in (3, 7))
+    assert qp > 0 and changes > 0
+
+
 def test_cli_unsupported_option_is_one_line_exit_2(tmp_path):
     env = dict(os.environ, PYTHONPATH=str(_src()))
     proc = subprocess.run([sys.executable, "-c", "import sys; from deltarobot.cli import "

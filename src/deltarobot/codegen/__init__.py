@@ -3,10 +3,11 @@
 ``deltarobot codegen --robot NAME --controller NAME -o DIR`` (or :func:`generate`)
 writes one ``.c`` and one ``.h`` with the kinematics (``dr_inverse``, ``dr_forward``,
 ``dr_jacobian``), the dynamics (``dr_gravity``, ``dr_mass_matrix``, ``dr_model``),
-the chosen classical controller (``dr_controller_init`` / ``dr_controller_step``) and
-the speed estimator of the simulation, plus a ctypes test harness, a Makefile and a
-README. :mod:`.binding` loads the built library and runs it as a
-:class:`~deltarobot.control.Controller`.
+the chosen controller (``dr_controller_init`` / ``dr_controller_step``: a classical
+law, or the MPC with its LDP solver, :mod:`.mpc_c`) and the speed estimator of the
+simulation, plus a ctypes test harness, a Makefile and a README. :mod:`.binding`
+loads the built library and runs it as a :class:`~deltarobot.control.Controller`;
+:mod:`.mpc_timing` times the MPC step.
 """
 
 from __future__ import annotations

@@ -198,7 +198,7 @@ class CLibrary:
         return dict(zip(MPC_COUNTERS, (int(v) for v in out), strict=True))
 
     def mpc_replay(self, theta0: object, theta: object, thetadot: object, q_ref: object,
-                   qd_ref: object, qdd_ref: object) -> dict[str, np.ndarray]:
+                   qd_ref: object, qdd_ref: object, timed: bool = True) -> dict[str, np.ndarray]:
         """Run the MPC step over recorded inputs, from a state started at `theta0`.
 
         Parameters
@@ -215,7 +215,7 @@ class CLibrary:
         dict
             ``tau`` (n, 3) N m, ``status``, ``active`` (rows active at the solution),
             ``iterations`` (LDP working-set changes) (n,) and ``seconds`` (n,): each
-            step's wall time, s, measured in C (clock_gettime).
+            step's wall time, s, measured in C (clock_gettime; NaN unless `timed`).
         """
         self._need_mpc()
         th = self._batch3(theta, "theta")
@@ -230,9 +230,10 @@ class CLibrary:
                              f"{[r.shape for r in refs]}")
         tau = np.empty((n, 3))
         ints = [np.empty(n, dtype=np.intc) for _ in range(3)]
-        sec = np.empty(n)
+        sec = np.full(n, np.nan)
         self.lib.dr_h_mpc_replay(n, _ptr(t0), _ptr(th), _ptr(td), *(_ptr(r) for r in refs),
-                                 _ptr(tau), *(a.ctypes.data_as(_I) for a in ints), _ptr(sec))
+                                 _ptr(tau), *(a.ctypes.data_as(_I) for a in ints),
+                                 _ptr(sec) if timed else None)
         return {"tau": tau, "status": ints[0], "active": ints[1], "iterations": ints[2],
                 "seconds": sec}
 

@@ -119,7 +119,7 @@ What must not happen in the interrupt:
 - no trajectory planning or other work whose duration varies: prepare the reference
   rows in a background task (double-buffer them, swap the pointer in the ISR);
 - no call of `dr_controller_init` / `dr_estimator_init` while running (it clears the
-  integrators and the speed history: a torque jump);
+  controller's memory and the speed history: a torque jump);
 - no skipped or doubled samples: the speed estimate and the integrator assume the
   period DR_TS_S;
 - no floating-point context switch left out: on cores with a lazily saved FPU, make
@@ -186,9 +186,10 @@ def _timing(rows: list[dict[str, Any]] | None) -> str:
         return ("Not timed when generated: `deltarobot codegen --controller mpc --build` "
                 "times the step on the machine that builds it (pick cycles on the "
                 "reduced-model plant), as `benchmarks/bench_codegen.py` does.")
-    head = ("Measured on the machine that generated this folder (`--build`): the pick "
-            "cycle on the reduced-model plant closed by this C step, its steps replayed "
-            "in C five times, each step's fastest time; gcc -O2:\n\n"
+    head = ("Measured on the machine that generated this folder (`--build`): pick cycles\n"
+            "of this robot (25/305/25 mm; the plant the reduced model, without model\n"
+            "error) closed by this C step, the steps replayed in C five times, each\n"
+            "step's fastest time; gcc -O2. On the 0.3 s cycle the torque box is active.\n\n"
             "| cycle | steps | with a QP | median | 99th percentile | max | LDP changes, "
             "max | solves, max |\n| --- | --- | --- | --- | --- | --- | --- | --- |\n")
     return head + "".join(

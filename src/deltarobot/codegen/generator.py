@@ -3,7 +3,8 @@
 ``generate(robot, controller, out)`` writes, for a robot ``R`` and controller ``C``
 (names made C-safe)::
 
-    R_C.h          the API: kinematics, dynamics, controller, speed estimator
+    R_C.h          the API: kinematics, dynamics, controller (a law or the MPC),
+                   speed estimator
     R_C.c          the implementation, the parameters as static const double
     R_C_harness.c  batch and timing loops for tests (ctypes), no main
     Makefile       a static and a shared library, gcc -std=c99 -O2 -Wall -Wextra -Werror

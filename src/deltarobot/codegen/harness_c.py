@@ -154,7 +154,8 @@ static double dr__h_now(void)
    dr_controller_start): step k reads theta[3k..], thetadot[3k..] and the reference
    windows q[3 R k..] (R = DR_REF_ROWS rows each), writes the command tau[3k..], its
    status, its active rows and LDP iterations, and its wall time, s (one clock read
-   per step: the step itself is timed, the replay loop around it is not). */
+   per step: the step itself is timed, the replay loop around it is not; seconds NULL:
+   not timed). */
 void dr_h_mpc_replay(long n, const double theta0[3], const double *theta,
                      const double *thetadot, const double *q, const double *qd,
                      const double *qdd, double *tau, int *status, int *active, int *iters,
@@ -166,13 +167,15 @@ void dr_h_mpc_replay(long n, const double theta0[3], const double *theta,
     double t0, t1;
     dr_controller_init(&c);
     (void)dr_controller_start(&c, theta0);
-    t0 = dr__h_now();
+    t0 = seconds ? dr__h_now() : 0.0;
     for (k = 0; k < n; ++k) {
         status[k] = dr_controller_step(&c, theta + 3 * k, thetadot + 3 * k, q + w * k,
                                        qd + w * k, qdd + w * k, tau + 3 * k);
-        t1 = dr__h_now();
-        seconds[k] = t1 - t0;
-        t0 = t1;
+        if (seconds) {
+            t1 = dr__h_now();
+            seconds[k] = t1 - t0;
+            t0 = t1;
+        }
         active[k] = c.last_active;
         iters[k] = c.last_iterations;
     }

@@ -19,7 +19,7 @@ from ..control.base import Controller
 from ..errors import DeltaError
 from .binding import CController, CLibrary
 
-__all__ = ["measure"]
+__all__ = ["measure", "record"]
 
 
 class _Recording(Controller):
@@ -45,6 +45,35 @@ class _Recording(Controller):
         return self.inner.compute(theta, thetadot, q_ref, qd_ref, qdd_ref)
 
 
+def record(library: CLibrary, cycle_time: float = 0.4) -> dict[str, Any]:
+    """The inputs of every step of a pick cycle closed by the C MPC step.
+
+    The controller's robot is the plant (reduced model, default sensors), the cycle
+    25/305/25 mm with a 0.05 s hold.
+
+    Returns
+    -------
+    dict
+        ``theta0`` (3,), ``theta``, ``thetadot`` (n, 3), ``q``, ``qd``, ``qdd`` (n, rows,
+        3): the arguments of :meth:`CLibrary.mpc_replay`; ``history``: the step's
+        counters after each step (:attr:`CController.history`).
+    """
+    from ..sensors import SensorModel
+    from ..simulate import simulate
+    from ..trajectory.pick_place import pick_and_place
+
+    if not library.is_mpc:
+        raise DeltaError("record: the library holds no MPC")
+    robot = library.code.controller.robot
+    ctrl = CController(library)
+    rec = _Recording(ctrl)
+    simulate(robot, rec, pick_and_place(robot, cycle_time=cycle_time), plant="model",
+             sensors=SensorModel(), hold=0.05)
+    th, td, q, qd, qdd = (np.stack(x) for x in zip(*rec.log, strict=True))
+    return {"theta0": rec.theta0, "theta": th, "thetadot": td, "q": q, "qd": qd, "qdd": qdd,
+            "history": list(ctrl.history)}
+
+
 def measure(library: CLibrary, cycle_times: tuple[float, ...] = (0.4, 0.3),
             repeat: int = 5) -> list[dict[str, Any]]:
     """The C MPC step's time and work over pick cycles of the controller's robot.
@@ -65,23 +94,14 @@ def measure(library: CLibrary, cycle_times: tuple[float, ...] = (0.4, 0.3),
         QP), ``median_s``, ``p99_s``, ``max_s`` (step time, s), ``max_iterations``
         (LDP working-set changes in a step), ``max_solves`` (LDP solves in a step).
     """
-    from ..sensors import SensorModel
-    from ..simulate import simulate
-    from ..trajectory.pick_place import pick_and_place
-
-    if not library.is_mpc:
-        raise DeltaError("measure: the library holds no MPC")
-    robot = library.code.controller.robot
     rows: list[dict[str, Any]] = []
     for tc in cycle_times:
-        rec = _Recording(CController(library))
-        traj = pick_and_place(robot, cycle_time=tc)
-        simulate(robot, rec, traj, plant="model", sensors=SensorModel(), hold=0.05)
-        th, td, q, qd, qdd = (np.stack(x) for x in zip(*rec.log, strict=True))
-        hist = rec.inner.history  # type: ignore[attr-defined]
+        rec = record(library, tc)
+        hist = rec["history"]
+        args = [rec[k] for k in ("theta0", "theta", "thetadot", "q", "qd", "qdd")]
         best = None
         for _ in range(max(1, int(repeat))):
-            out = library.mpc_replay(rec.theta0, th, td, q, qd, qdd)
+            out = library.mpc_replay(*args)
             best = out["seconds"] if best is None else np.minimum(best, out["seconds"])
         assert best is not None
         rows.append({
