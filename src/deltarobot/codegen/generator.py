@@ -38,6 +38,7 @@ from .harness_c import harness_c
 from .kinematics_c import KINEMATICS_C, POSE_TYPE_C
 from .laws_c import LawSpec, law_spec
 from .mpc_c import mpc_spec
+from .mpc_data import check_options
 
 __all__ = ["COMPILED_LAWS", "CONTROLLERS", "GeneratedCode", "generate"]
 
@@ -172,6 +173,8 @@ def _controller(robot: DeltaRobot, controller: Any, ts: float,
     if controller not in CONTROLLERS:
         raise ConfigError(f"controller {controller!r} has no C generator; valid: "
                           f"{', '.join(CONTROLLERS)}")
+    if controller == "mpc":
+        check_options(options)  # before the design: the error alone, fast
     try:
         ctrl = make(controller, robot, ts, **options)
     except (ValueError, TypeError) as exc:

@@ -22,7 +22,32 @@ from ..control.mpc.constraints import RATE, TORQUE
 from ..errors import ConfigError
 from .constants import c_double
 
-__all__ = ["check_supported", "mpc_arrays"]
+__all__ = ["check_options", "check_supported", "mpc_arrays"]
+
+
+def _unsupported(solver: Any, model: Any, dob: Any, state_bounds: Any) -> list[str]:
+    bad: list[str] = []
+    if solver != "ldp":
+        bad.append(f"solver = {solver!r} (valid: 'ldp', the project's solver the C "
+                   "transcribes)")
+    if model != "feedback-linearized":
+        bad.append(f"model = {model!r} (valid: 'feedback-linearized')")
+    if dob is True:
+        bad.append("dob = true (valid: false; the disturbance observer is not generated)")
+    if state_bounds is not None:
+        bad.append("state_bounds (valid: none; the generated MPC has torque and torque-"
+                   "rate rows only)")
+    return bad
+
+
+def check_options(options: dict[str, Any]) -> None:
+    """Raise ConfigError for an MPC option (as given to the constructor) the generated
+    C does not implement, before the MPC is designed (:func:`check_supported`)."""
+    bad = _unsupported(options.get("solver", "ldp"),
+                       options.get("model", "feedback-linearized"), options.get("dob", False),
+                       options.get("state_bounds"))
+    if bad:
+        raise ConfigError("mpc: the generated C does not support " + "; ".join(bad))
 
 
 def check_supported(ctrl: MPC) -> None:
@@ -32,17 +57,7 @@ def check_supported(ctrl: MPC) -> None:
     without the offset-free estimator and the friction feed-forward, the torque box
     and the torque-rate limit (``du_max``), the own LDP solver.
     """
-    bad: list[str] = []
-    if ctrl.solver != "ldp":
-        bad.append(f"solver = {ctrl.solver!r} (valid: 'ldp', the project's solver the C "
-                   "transcribes)")
-    if ctrl.model != "feedback-linearized":
-        bad.append(f"model = {ctrl.model!r} (valid: 'feedback-linearized')")
-    if ctrl.dob:
-        bad.append("dob = true (valid: false; the disturbance observer is not generated)")
-    if ctrl.state_bounds is not None:
-        bad.append("state_bounds (valid: none; the generated MPC has torque and torque-"
-                   "rate rows only)")
+    bad = _unsupported(ctrl.solver, ctrl.model, ctrl.dob, ctrl.state_bounds)
     if bad:
         raise ConfigError("mpc: the generated C does not support " + "; ".join(bad))
     kind = ctrl._bufs.view(F.ROW_KIND)
