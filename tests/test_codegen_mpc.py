@@ -119,7 +119,7 @@ def test_mpc_closed_loop_pick_cycle_same_torques(default_mpc):
     lib, model = default_mpc
     plant, _ = _robots()
     py = control.make("mpc", model, 1e-3)
-    c_ctrl = CController(lib)
+    c_ctrl = CController(lib, record=True)
     assert c_ctrl.preview == py.preview == 21
     traj = pick_and_place(model, cycle_time=0.4)
     sens = SensorModel(noise=1e-6)  # the default encoders plus noise: a busy signal
@@ -159,7 +159,7 @@ def test_mpc_options_closed_loop(tmp_path, opts):
     a = simulate(plant, py, traj, plant="model", seed=1, hold=0.05)
     b = simulate(plant, c_ctrl, traj, plant="model", seed=1, hold=0.05)
     np.testing.assert_allclose(b.tau_cmd, a.tau_cmd, rtol=0, atol=1e-9)
-    assert py.stats["qp_solves"] > 0 and py.stats["qp_solves"] == c_ctrl.history[-1][
+    assert py.stats["qp_solves"] > 0 and py.stats["qp_solves"] == c_ctrl.counters()[
         "qp_solves"]
     if "du_max" in opts:  # rate rows: the change per sample within du_max ts
         step = np.abs(np.diff(a.tau_cmd, axis=0)).max()
@@ -183,10 +183,12 @@ def test_mpc_replay_of_recorded_steps(default_mpc):
 # --- the options ----------------------------------------------------------------------
 
 
-def test_default_scenario_mpc_is_the_default_generated():
+def test_default_scenario_mpc_is_the_default_generated(tmp_path):
+    # generate() by name with no options builds the MPC the default scenario runs
     sc = load_scenario("default")
     py = sc.controller("mpc")
-    code_ctrl = control.make("mpc", sc.model_robot(), sc.settings["control"]["ts"])
+    code_ctrl = generate(sc.model_robot(), "mpc", tmp_path, ts=sc.settings["control"]["ts"]
+                         ).controller
     for key in ("horizon", "delay", "offset_free", "friction_feedforward", "wn", "q", "r",
                 "du_weight", "du_max", "estimator_bandwidth", "dob", "state_bounds",
                 "model", "solver"):

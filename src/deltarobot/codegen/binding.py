@@ -265,12 +265,14 @@ class CController(Controller):
     ----------
     library : CLibrary
         The built library of a generated folder.
+    record : bool
+        For the MPC: keep its counters after each step in :attr:`history`.
 
     Attributes
     ----------
     history : list of dict
-        For the MPC: its counters (:meth:`CLibrary.mpc_counters`) after each step
-        since the last reset (empty for the classical laws).
+        With `record`, the MPC's counters (:meth:`CLibrary.mpc_counters`) after each
+        step since the last reset (empty otherwise, and for the classical laws).
 
     Notes
     -----
@@ -282,7 +284,7 @@ class CController(Controller):
 
     name = "c-controller"
 
-    def __init__(self, library: CLibrary) -> None:
+    def __init__(self, library: CLibrary, record: bool = False) -> None:
         py = library.code.controller
         super().__init__(py.robot, py.ts)
         self.name = f"c-{py.name}"  # type: ignore[misc]
@@ -290,6 +292,7 @@ class CController(Controller):
         self.preview = library.rows - 1
         self._state = library.new_controller_state()
         self._out = np.empty(3)
+        self._record = bool(record) and library.is_mpc
         self.history: list[dict[str, int]] = []
 
     def reset(self, theta: np.ndarray | None = None) -> None:
@@ -315,7 +318,7 @@ class CController(Controller):
         st = self.library.lib.dr_controller_step(self._state, _ptr(th), _ptr(td),
                                                  _ptr(refs[0]), _ptr(refs[1]),
                                                  _ptr(refs[2]), _ptr(self._out))
-        if self.library.is_mpc:
+        if self._record:
             self.history.append(self.library.mpc_counters(self._state))
         if st != 0:
             what = ("the step failed" if self.library.is_mpc
@@ -323,6 +326,10 @@ class CController(Controller):
             raise DeltaError(f"{self.name}: {what} at theta = "
                              f"{np.round(th, 6).tolist()} rad (status {st})")
         return self._out.copy()
+
+    def counters(self) -> dict[str, int]:
+        """The MPC's counters now (:meth:`CLibrary.mpc_counters`)."""
+        return self.library.mpc_counters(self._state)
 
     def gains(self) -> dict[str, Any]:
         return {"generated_from": self.library.code.controller.gains(),

@@ -65,7 +65,7 @@ def record(library: CLibrary, cycle_time: float = 0.4) -> dict[str, Any]:
     if not library.is_mpc:
         raise DeltaError("record: the library holds no MPC")
     robot = library.code.controller.robot
-    ctrl = CController(library)
+    ctrl = CController(library, record=True)
     rec = _Recording(ctrl)
     simulate(robot, rec, pick_and_place(robot, cycle_time=cycle_time), plant="model",
              sensors=SensorModel(), hold=0.05)
