@@ -19,7 +19,9 @@ the sensor's kernel): a compiled loop, chosen
 when the plant offers a step kernel (:class:`~deltarobot.plants.ModelPlant`) and the
 controller a compiled law (:meth:`Controller.compiled_law
 <deltarobot.control.base.Controller.compiled_law>`), runs the whole loop in one numba
-call; the Python loop runs any plant with any controller. They give identical results
+call (one loop function for the classical laws, one for the MPC, so that a run
+compiles only its own controller's kernels on an empty numba cache); the Python loop
+runs any plant with any controller. They give identical results
 for the same inputs; the compiled loop times the controller by replaying it on the
 logged measurements. How a run ended is a :class:`LoopStatus`.
 """
@@ -358,59 +360,100 @@ def _run_python(plant: Plant, ctrl: Controller, sensor: Sensor, refs: Refs,
     return LoopStatus.DONE, n
 
 
+# The compiled loops: one per law family, so that a run compiles (on an empty numba
+# cache) only the kernels of its own controller; both run the step sequence of
+# _run_python through the same two helpers. Their arguments are tuples: `plant` the
+# plant's step-kernel buffers (prm, opts, x, out), `sensor` (sp, ss), `refs` (q, qd,
+# qdd), `delay` the delay line (ring, u0), `logs` LoopLogs.kernel_arrays().
+
+
 @njit(cache=True, error_model="numpy")
-def _compiled_loop(kind, mprm, cp, cs, mi, mints, mflags, pprm, opts, x, pout, sp, ss, q_ref,
-                   qd_ref, qdd_ref, w, ring, u0, ts, n, div_rad, l_theta, l_thetadot, l_tm,
-                   l_tdm, l_u, l_tau, l_sat, l_p):
-    """The steps of :func:`_run_python`, with the plant's step kernel and the law kernel,
-    or the MPC's step for kind KIND_MPC (on its buffers cs, mi, mints, mflags; logs in
-    :attr:`LoopLogs.KERNEL_ORDER`)."""
+def _sense(k, plant, sensor, q_ref, div_rad, logs):
+    """Step `k` up to the controller: log the plant's state and TCP, check the state,
+    measure it (into the logs). False: the run has diverged."""
+    prm, _, x, _ = plant
+    l_theta, l_thetadot, l_tm, l_tdm, _, _, _, l_p = logs
+    l_theta[k] = x[0]
+    l_thetadot[k] = x[1]
+    fk_kernel(prm, x[0, 0], x[0, 1], x[0, 2], l_p[k])
+    if not state_ok_kernel(l_theta[k], q_ref[k], div_rad):
+        return False
+    sp, ss = sensor
+    sensor_kernel(sp, ss, l_theta[k], l_tm[k], l_tdm[k])
+    return True
+
+
+@njit(cache=True, error_model="numpy")
+def _actuate(k, cmd, delay, applied, plant, ts, logs):
+    """Step `k` after the controller: log its command `cmd` (3,), pass it through the
+    delay line, advance the plant one period with what reaches the drive (`applied`,
+    scratch (3,)) and log the torque it applied. False: the plant could not advance."""
+    ring, u0 = delay
+    prm, opts, x, pout = plant
+    _, _, _, _, l_u, l_tau, l_sat, _ = logs
+    l_u[k] = cmd
+    delay_line_kernel(ring, u0, k, cmd, applied)
+    if model_step_kernel(prm, opts, x, applied, ts, pout) != 0:
+        return False
+    for i in range(3):
+        l_tau[k, i] = pout[R_TAU + i]
+        l_sat[k, i] = int(pout[R_FLAGS + i])
+    return True
+
+
+@njit(cache=True, error_model="numpy")
+def _law_loop(law, plant, sensor, refs, w, delay, ts, n, div_rad, logs):
+    """:func:`_run_python` with the plant's step kernel and a law of
+    :func:`~deltarobot.control.laws.law_kernel`, `law` = (kind, model, params, state),
+    reference windows of `w` rows. Returns (LoopStatus code, steps run)."""
+    kind, rprm, cp, cs = law
+    q_ref, qd_ref, qdd_ref = refs
+    l_tm, l_tdm = logs[2], logs[3]
     applied = np.empty(3)
     cmd = np.empty(3)
     for k in range(n):
-        l_theta[k] = x[0]
-        l_thetadot[k] = x[1]
-        fk_kernel(pprm, x[0, 0], x[0, 1], x[0, 2], l_p[k])
-        if not state_ok_kernel(l_theta[k], q_ref[k], div_rad):
+        if not _sense(k, plant, sensor, q_ref, div_rad, logs):
             return _DIVERGED, k
-        sensor_kernel(sp, ss, l_theta[k], l_tm[k], l_tdm[k])
-        if kind == KIND_MPC:
-            st = mpc_step(mprm, mi, cs, mints, mflags, l_tm[k], l_tdm[k], q_ref[k:k + w],
-                          qd_ref[k:k + w], qdd_ref[k:k + w], cmd)
-        else:
-            st = law_kernel(kind, mprm, cp, cs, l_tm[k], l_tdm[k], q_ref[k:k + w],
-                            qd_ref[k:k + w], qdd_ref[k:k + w], cmd)
-        if st != 0:
+        if law_kernel(kind, rprm, cp, cs, l_tm[k], l_tdm[k], q_ref[k:k + w], qd_ref[k:k + w],
+                      qdd_ref[k:k + w], cmd) != 0:
             return _CONTROLLER_FAILED, k
-        l_u[k] = cmd
-        delay_line_kernel(ring, u0, k, cmd, applied)
-        st = model_step_kernel(pprm, opts, x, applied, ts, pout)
-        if st != 0:
+        if not _actuate(k, cmd, delay, applied, plant, ts, logs):
             return _PLANT_FAILED, k
-        for i in range(3):
-            l_tau[k, i] = pout[R_TAU + i]
-            l_sat[k, i] = int(pout[R_FLAGS + i])
+    return _DONE, n
+
+
+@njit(cache=True, error_model="numpy")
+def _mpc_loop(law, plant, sensor, refs, w, delay, ts, n, div_rad, logs):
+    """:func:`_law_loop` with the MPC's step :func:`~deltarobot.control.mpc.step.mpc_step`,
+    `law` = (model, index, reals, ints, flags) of its buffers."""
+    rprm, mi, cs, mints, mflags = law
+    q_ref, qd_ref, qdd_ref = refs
+    l_tm, l_tdm = logs[2], logs[3]
+    applied = np.empty(3)
+    cmd = np.empty(3)
+    for k in range(n):
+        if not _sense(k, plant, sensor, q_ref, div_rad, logs):
+            return _DIVERGED, k
+        if mpc_step(rprm, mi, cs, mints, mflags, l_tm[k], l_tdm[k], q_ref[k:k + w],
+                    qd_ref[k:k + w], qdd_ref[k:k + w], cmd) != 0:
+            return _CONTROLLER_FAILED, k
+        if not _actuate(k, cmd, delay, applied, plant, ts, logs):
+            return _PLANT_FAILED, k
     return _DONE, n
 
 
 def _run_compiled(plant: Any, ka: Any, law: CompiledLaw, preview: int, sensor: Sensor,
                   refs: Refs, delay: CommandDelay, ts: float, n: int,
                   logs: LoopLogs) -> tuple[LoopStatus, int]:
-    sp, ss = sensor.kernel_args
-    mpc: tuple[Any, ...] = _NO_MPC
+    args = ((ka.prm, ka.opts, ka.x, ka.out), sensor.kernel_args, refs, preview + 1,
+            (delay.ring, delay.u0), ts, n, DIVERGENCE_RAD, logs.kernel_arrays())
     if law.kind == KIND_MPC:
-        mpc = (law.offsets, law.ints, law.flags)
-    mi, mints, mflags = mpc
-    st, k = _compiled_loop(law.kind, law.model, law.params, law.state, mi, mints, mflags,
-                           ka.prm, ka.opts, ka.x, ka.out, sp, ss, *refs, preview + 1,
-                           delay.ring, delay.u0, ts, n, DIVERGENCE_RAD, *logs.kernel_arrays())
+        st, k = _mpc_loop((law.model, law.offsets, law.state, law.ints, law.flags), *args)
+    else:
+        st, k = _law_loop((law.kind, law.model, law.params, law.state), *args)
     plant.time += int(k) * ts  # the kernel advanced the shared state, not the clock
     return LoopStatus(int(st)), int(k)
 
-
-# the MPC buffers' argument types for the other laws (never read)
-_NO_MPC = (np.zeros((1, 3), dtype=np.int64), np.zeros(1, dtype=np.int64),
-           np.zeros(1, dtype=np.intc))
 
 _REPLAY_MAX = 100  # timed steps: the laws do the same work every step
 
