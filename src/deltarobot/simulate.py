@@ -15,15 +15,15 @@ Each control step k (t_k = k ts):
 Two equivalent implementations run that step sequence from the same parts (the
 state check and the command delay line :class:`CommandDelay`, each in numpy with its
 compiled twin; the logs :class:`LoopLogs`, named as in :class:`~deltarobot.SimResult`;
-the sensor's kernel): a compiled loop, chosen
-when the plant offers a step kernel (:class:`~deltarobot.plants.ModelPlant`) and the
-controller a compiled law (:meth:`Controller.compiled_law
-<deltarobot.control.base.Controller.compiled_law>`), runs the whole loop in one numba
-call (one loop function for the classical laws, one for the MPC, so that a run
-compiles only its own controller's kernels on an empty numba cache); the Python loop
-runs any plant with any controller. They give identical results
-for the same inputs; the compiled loop times the controller by replaying it on the
-logged measurements. How a run ended is a :class:`LoopStatus`.
+the sensor's kernel): a compiled loop, chosen when the plant offers a step kernel
+(:class:`~deltarobot.plants.ModelPlant`) and the controller a compiled law
+(:meth:`Controller.compiled_law <deltarobot.control.base.Controller.compiled_law>`),
+runs the whole loop in one numba call (one loop function per family of laws: the
+classical ones, the adaptive and learning ones, the MPC; so that a run compiles only
+its own controller's kernels on an empty numba cache); the Python loop runs any plant
+with any controller. They give identical results for the same inputs; the compiled
+loop times the controller by replaying it on the logged measurements. How a run ended
+is a :class:`LoopStatus`.
 """
 
 from __future__ import annotations
@@ -39,7 +39,7 @@ from numba import njit
 
 from . import kinematics
 from .control.base import CompiledLaw, Controller
-from .control.laws import law_kernel
+from .control.laws import CLASSICAL_KINDS, classical_law, law_kernel
 from .control.mpc.step import KIND_MPC, mpc_step
 from .dynamics import gravity
 from .errors import DeltaError, InputError
@@ -360,11 +360,12 @@ def _run_python(plant: Plant, ctrl: Controller, sensor: Sensor, refs: Refs,
     return LoopStatus.DONE, n
 
 
-# The compiled loops: one per law family, so that a run compiles (on an empty numba
-# cache) only the kernels of its own controller; both run the step sequence of
-# _run_python through the same two helpers. Their arguments are tuples: `plant` the
-# plant's step-kernel buffers (prm, opts, x, out), `sensor` (sp, ss), `refs` (q, qd,
-# qdd), `delay` the delay line (ring, u0), `logs` LoopLogs.kernel_arrays().
+# The compiled loops: one per family of laws (classical, adaptive or learning, MPC), so
+# that a run compiles (on an empty numba cache) only its own controller's kernels; all
+# run the step sequence of _run_python through the same two helpers. Their arguments
+# are tuples: `plant` the plant's step-kernel buffers (prm, opts, x, out), `sensor`
+# (sp, ss), `refs` (q, qd, qdd), `delay` the delay line (ring, u0), `logs`
+# LoopLogs.kernel_arrays().
 
 
 @njit(cache=True, error_model="numpy")
@@ -402,10 +403,30 @@ def _actuate(k, cmd, delay, applied, plant, ts, logs):
 
 
 @njit(cache=True, error_model="numpy")
-def _law_loop(law, plant, sensor, refs, w, delay, ts, n, div_rad, logs):
+def _classical_loop(law, plant, sensor, refs, w, delay, ts, n, div_rad, logs):
     """:func:`_run_python` with the plant's step kernel and a law of
-    :func:`~deltarobot.control.laws.law_kernel`, `law` = (kind, model, params, state),
-    reference windows of `w` rows. Returns (LoopStatus code, steps run)."""
+    :func:`~deltarobot.control.laws.classical_law`, `law` = (kind, model, params,
+    state), reference windows of `w` rows. Returns (LoopStatus code, steps run)."""
+    kind, rprm, cp, cs = law
+    q_ref, qd_ref, qdd_ref = refs
+    l_tm, l_tdm = logs[2], logs[3]
+    applied = np.empty(3)
+    cmd = np.empty(3)
+    for k in range(n):
+        if not _sense(k, plant, sensor, q_ref, div_rad, logs):
+            return _DIVERGED, k
+        if classical_law(kind, rprm, cp, cs, l_tm[k], l_tdm[k], q_ref[k:k + w],
+                         qd_ref[k:k + w], qdd_ref[k:k + w], cmd) != 0:
+            return _CONTROLLER_FAILED, k
+        if not _actuate(k, cmd, delay, applied, plant, ts, logs):
+            return _PLANT_FAILED, k
+    return _DONE, n
+
+
+@njit(cache=True, error_model="numpy")
+def _law_loop(law, plant, sensor, refs, w, delay, ts, n, div_rad, logs):
+    """:func:`_classical_loop` with any law of
+    :func:`~deltarobot.control.laws.law_kernel` (the adaptive and learning ones)."""
     kind, rprm, cp, cs = law
     q_ref, qd_ref, qdd_ref = refs
     l_tm, l_tdm = logs[2], logs[3]
@@ -424,8 +445,9 @@ def _law_loop(law, plant, sensor, refs, w, delay, ts, n, div_rad, logs):
 
 @njit(cache=True, error_model="numpy")
 def _mpc_loop(law, plant, sensor, refs, w, delay, ts, n, div_rad, logs):
-    """:func:`_law_loop` with the MPC's step :func:`~deltarobot.control.mpc.step.mpc_step`,
-    `law` = (model, index, reals, ints, flags) of its buffers."""
+    """:func:`_classical_loop` with the MPC's step
+    :func:`~deltarobot.control.mpc.step.mpc_step`, `law` = (model, index, reals, ints,
+    flags) of its buffers."""
     rprm, mi, cs, mints, mflags = law
     q_ref, qd_ref, qdd_ref = refs
     l_tm, l_tdm = logs[2], logs[3]
@@ -449,6 +471,8 @@ def _run_compiled(plant: Any, ka: Any, law: CompiledLaw, preview: int, sensor: S
             (delay.ring, delay.u0), ts, n, DIVERGENCE_RAD, logs.kernel_arrays())
     if law.kind == KIND_MPC:
         st, k = _mpc_loop((law.model, law.offsets, law.state, law.ints, law.flags), *args)
+    elif law.kind in CLASSICAL_KINDS:
+        st, k = _classical_loop((law.kind, law.model, law.params, law.state), *args)
     else:
         st, k = _law_loop((law.kind, law.model, law.params, law.state), *args)
     plant.time += int(k) * ts  # the kernel advanced the shared state, not the clock

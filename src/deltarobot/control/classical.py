@@ -11,13 +11,14 @@ from ..errors import DeltaError, InputError
 from ..robot import DeltaRobot
 from .base import CompiledLaw, Controller, default_bandwidth, nominal_inertia
 from .gains import gain_vector
-from .laws import CP_SIZE, CS_SIZE, law_kernel, law_parameters
+from .laws import CP_SIZE, CS_SIZE, classical_law, law_parameters
 
 __all__ = ["LawController", "gain_vector"]
 
 
 class LawController(Controller):
-    """A controller evaluated by :func:`~deltarobot.control.laws.law_kernel`.
+    """A controller evaluated by :func:`~deltarobot.control.laws.classical_law` (its
+    kind one of :data:`~deltarobot.control.laws.CLASSICAL_KINDS`).
 
     Subclasses call :meth:`_setup` with their kind code and gains. The derivative
     path is filtered by a first-order low-pass of time constant ``tf`` (s; 0: none).
@@ -63,8 +64,8 @@ class LawController(Controller):
 
     def compute(self, theta: np.ndarray, thetadot: np.ndarray, q_ref: np.ndarray,
                 qd_ref: np.ndarray, qdd_ref: np.ndarray) -> np.ndarray:
-        st = law_kernel(self.kind, self.robot.packed, self._cp, self._cs, theta, thetadot,
-                        q_ref, qd_ref, qdd_ref, self._out)
+        st = classical_law(self.kind, self.robot.packed, self._cp, self._cs, theta, thetadot,
+                           q_ref, qd_ref, qdd_ref, self._out)
         if st != 0:
             raise DeltaError(f"{self.name}: the model cannot be evaluated at theta = "
                              f"{np.round(theta, 6).tolist()} rad (status {st}: singular or "
@@ -73,7 +74,7 @@ class LawController(Controller):
 
     @property
     def kernel_args(self) -> tuple[int, np.ndarray, np.ndarray]:
-        """(kind, cp, cs) for law_kernel in a compiled loop."""
+        """(kind, cp, cs) for classical_law (or law_kernel) in a compiled loop."""
         return self.kind, self._cp, self._cs
 
     def compiled_law(self) -> CompiledLaw:

@@ -2,7 +2,9 @@
 
 One dispatcher, :func:`law_kernel`, evaluates any of them from a kind code, a
 parameter vector and a state vector, so that a compiled closed loop can run every
-built-in classical controller without Python in the loop. Layouts:
+built-in classical controller without Python in the loop; :func:`classical_law` is its
+part for the classical kinds (:data:`CLASSICAL_KINDS`: PID, PD plus gravity, computed
+torque with or without the observer, Lyapunov PD). Layouts:
 
 ``cp`` (parameters, built by :func:`law_parameters`): the gains ``kp``, ``ki``, ``kd``
 (3 each), the derivative filter's ``alpha``, ``u_max``, ``ts``, ``feedforward`` and
@@ -48,8 +50,9 @@ from .dob import DP_DELAY, dob_record, dob_update
 from .ilc_kernels import ilc_inner, ilc_step
 from .window import ahead as _ahead
 
-__all__ = ["KIND_ADAPTIVE", "KIND_CT", "KIND_CT_DOB", "KIND_ILC", "KIND_LYAPUNOV", "KIND_PDG",
-           "KIND_PID", "law_kernel", "law_parameters"]
+__all__ = ["CLASSICAL_KINDS", "KIND_ADAPTIVE", "KIND_CT", "KIND_CT_DOB", "KIND_ILC",
+           "KIND_LYAPUNOV", "KIND_PDG", "KIND_PID", "classical_law", "law_kernel",
+           "law_parameters"]
 
 KIND_PID = 0  #: independent-joint PID (3.16), optional gravity feed-forward
 KIND_PDG = 1  #: PD plus gravity (3.19)
@@ -59,6 +62,8 @@ KIND_LYAPUNOV = 3  #: Lyapunov PD with feed-forward u_d (3.22, 3.27)
 #: observer's parameters at ``CP_SIZE``, ``cs`` with its state at ``CS_SIZE``
 KIND_CT_DOB = 4
 KIND_ILC = 6  #: an inner law plus the learned feed-forward of control/ilc.py
+#: The kinds :func:`classical_law` evaluates (the others: :func:`law_kernel`)
+CLASSICAL_KINDS = (KIND_PID, KIND_PDG, KIND_CT, KIND_LYAPUNOV, KIND_CT_DOB)
 
 #: Offsets in the parameter vector ``cp``: the gains (3 each), then scalars.
 CP_KP, CP_KI, CP_KD = 0, 3, 6
@@ -108,12 +113,13 @@ def _inner_law(kind, rprm, cp, cs, theta, thetadot, qw, qdw, qddw, out):
     """:func:`law_kernel` for every kind but KIND_ILC."""
     if kind == KIND_ADAPTIVE:
         return adaptive_kernel(rprm, cp, cs, theta, thetadot, qw, qdw, qddw, out)
-    return _classical_law(kind, rprm, cp, cs, theta, thetadot, qw, qdw, qddw, out)
+    return classical_law(kind, rprm, cp, cs, theta, thetadot, qw, qdw, qddw, out)
 
 
 @njit(cache=True, error_model="numpy")
-def _classical_law(kind, rprm, cp, cs, theta, thetadot, qw, qdw, qddw, out):
-    """:func:`law_kernel` for the classical kinds (KIND_PID .. KIND_CT_DOB)."""
+def classical_law(kind, rprm, cp, cs, theta, thetadot, qw, qdw, qddw, out):
+    """:func:`law_kernel` for the classical kinds (:data:`CLASSICAL_KINDS`), on its own:
+    a caller that runs only these compiles neither the adaptive nor the learning law."""
     alpha = cp[CP_ALPHA]
     umax = cp[CP_UMAX]
     ts = cp[CP_TS]
