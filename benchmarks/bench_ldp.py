@@ -31,11 +31,10 @@ import time
 from pathlib import Path
 
 import numpy as np
-from bench_mpc import TS, _record, _reference
+from bench_mpc import TS, _record, _reference, robots
 from numba import njit
 
 import deltarobot as dr
-from deltarobot import dynamics
 from deltarobot.codegen.buildfiles import CFLAGS
 from deltarobot.codegen.ldp_c import write_ldp
 from deltarobot.control.mpc import MPC
@@ -208,16 +207,7 @@ def _case(label: str, probs: list) -> list[dict]:
 
 
 def run(quick: bool = False) -> list[dict]:
-    base = dr.load_robot("rl5-1450")
-    fr = base.friction
-    plant_robot = base.with_payload(1.0).replace(
-        friction={"viscous": 1.25 * fr.viscous, "coulomb": 1.25 * fr.coulomb})
-    model = base.with_payload(0.9)
-    n = 300 if quick else 450
-    q, qd, qdd = _reference(model, n, 0)
-    peak = max(float(np.abs(dynamics.inverse_dynamics(model, q[k], qd[k], qdd[k])).max())
-               for k in range(n))
-    tight = model.replace(limits={"torque_max": round(0.8 * peak, 1)})
+    model, plant_robot, tight, n = robots(quick)
     rows = _case(f"0.32 s cycle, {model.torque_max:.0f} N m limit",
                  _recorded(model, plant_robot, n, 0.32))
     if not quick:

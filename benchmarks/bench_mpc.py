@@ -147,17 +147,36 @@ def _replay_once(ctrl: MPC, ths: np.ndarray, tds: np.ndarray, q: np.ndarray, qd:
     return None, qp, taus
 
 
-def run(quick: bool = False) -> list[dict]:
+def robots(quick: bool = False) -> tuple[dr.DeltaRobot, dr.DeltaRobot, dr.DeltaRobot, int]:
+    """The robots of the MPC benchmarks and their run length.
+
+    Returns
+    -------
+    model : DeltaRobot
+        The controller's model: rl5-1450 carrying 0.9 kg.
+    plant_robot : DeltaRobot
+        The plant: 1 kg, 1.25x the friction.
+    tight : DeltaRobot
+        The model with its torque limit cut to 0.8 x the peak torque of the 0.40 s
+        cycle.
+    n : int
+        Steps of a run: the 0.40 s cycle and 50 ms at rest (300 with `quick`).
+    """
     base = dr.load_robot("rl5-1450")
     fr = base.friction
     plant_robot = base.with_payload(1.0).replace(
         friction={"viscous": 1.25 * fr.viscous, "coulomb": 1.25 * fr.coulomb})
     model = base.with_payload(0.9)
-    n = 300 if quick else 450  # the cycle and 50 ms at rest
+    n = 300 if quick else 450
     q, qd, qdd = _reference(model, n, 0)
     peak = max(float(np.abs(dynamics.inverse_dynamics(model, q[k], qd[k], qdd[k])).max())
                for k in range(n))
     tight = model.replace(limits={"torque_max": round(0.8 * peak, 1)})
+    return model, plant_robot, tight, n
+
+
+def run(quick: bool = False) -> list[dict]:
+    model, plant_robot, tight, n = robots(quick)
     lim = f"{model.torque_max:.0f} N m limit"
     rows: list[dict] = []
     for N in ((20,) if quick else (10, 20, 30)):

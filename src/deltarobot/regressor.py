@@ -94,6 +94,28 @@ def base_parameters(robot: DeltaRobot, friction: bool = True) -> np.ndarray:
 
 
 @njit(cache=True, error_model="numpy", fastmath=FASTMATH)
+def _rigid_columns(prm, ar, jc, pdd, u, sb, out):
+    """The rigid-body columns of the three rows of Y (or Y_r) into out (3, P), its
+    other entries zeroed: Ia, gA, mp and, for exact rods, mb (module docstring), from
+    the arms `ar`, the Jacobian's columns `jc`, the platform acceleration `pdd` (m/s^2),
+    the arms' accelerations `u` (rad/s^2) and the rods' sum `sb` (exact rods only).
+    Returns the first friction column."""
+    g = prm[P_G]
+    pg = (pdd[0], pdd[1], pdd[2] + g)
+    exact = prm[P_EXACT] != 0.0
+    la = prm[P_LA]
+    for i in range(3):
+        out[i, :] = 0.0
+        out[i, 0] = u[i]
+        out[i, 1] = -g * ar[i].cos
+        out[i, 2] = dot3(jc[i], pg)
+        if exact:
+            out[i, 3] = (-la * la / 3.0 * u[i] - dot3(jc[i], pdd)
+                         + (dot3(ar[i].db, pdd) + dot3(jc[i], sb)) / 3.0)
+    return 4 if exact else 3
+
+
+@njit(cache=True, error_model="numpy", fastmath=FASTMATH)
 def regressor_kernel(prm, theta, thetadot, thetaddot, friction, out):
     """Y of one pose into out (3, P) (P of :func:`parameter_names`); returns an ST_*
     status (0 = ok) of :mod:`deltarobot.dynamics`."""
@@ -105,36 +127,22 @@ def regressor_kernel(prm, theta, thetadot, thetaddot, friction, out):
     if not (math.isfinite(thetaddot[0]) and math.isfinite(thetaddot[1])
             and math.isfinite(thetaddot[2])):
         return ST_NONFINITE
-    g = prm[P_G]
     jc = terms.jac_cols
     a = terms.jdot_qd
     u0, u1, u2 = thetaddot[0], thetaddot[1], thetaddot[2]
     pdd = (jc[0][0] * u0 + jc[1][0] * u1 + jc[2][0] * u2 + a[0],
            jc[0][1] * u0 + jc[1][1] * u1 + jc[2][1] * u2 + a[1],
            jc[0][2] * u0 + jc[1][2] * u1 + jc[2][2] * u2 + a[2])
-    pg = (pdd[0], pdd[1], pdd[2] + g)
     a0, a1, a2 = arms(prm, t0, t1, t2, terms.p)
-    ar = (a0, a1, a2)
-    exact = prm[P_EXACT] != 0.0
-    col = 3
-    if exact:
-        la = prm[P_LA]
+    sb = (0.0, 0.0, 0.0)
+    if prm[P_EXACT] != 0.0:  # the rods' sum_k b_k thetaddot_k + b'_k thetadot_k^2
         sb = (a0.db[0] * u0 + a1.db[0] * u1 + a2.db[0] * u2
               + a0.ddb[0] * w0 * w0 + a1.ddb[0] * w1 * w1 + a2.ddb[0] * w2 * w2,
               a0.db[1] * u0 + a1.db[1] * u1 + a2.db[1] * u2
               + a0.ddb[1] * w0 * w0 + a1.ddb[1] * w1 * w1 + a2.ddb[1] * w2 * w2,
               a0.db[2] * u0 + a1.db[2] * u1 + a2.db[2] * u2
               + a0.ddb[2] * w0 * w0 + a1.ddb[2] * w1 * w1 + a2.ddb[2] * w2 * w2)
-    for i in range(3):
-        out[i, :] = 0.0
-        out[i, 0] = thetaddot[i]
-        out[i, 1] = -g * ar[i].cos
-        out[i, 2] = dot3(jc[i], pg)
-        if exact:
-            out[i, 3] = (-la * la / 3.0 * thetaddot[i] - dot3(jc[i], pdd)
-                         + (dot3(ar[i].db, pdd) + dot3(jc[i], sb)) / 3.0)
-    if exact:
-        col = 4
+    col = _rigid_columns(prm, (a0, a1, a2), jc, pdd, thetaddot, sb, out)
     if friction:
         eps = prm[P_EPS]
         for i in range(3):
@@ -225,14 +233,10 @@ def passivity_regressor_kernel(prm, theta, thetadot, qd_r, qdd_r, wf, out):
     _, _, kc, jc = velocity_jacobian(a0, a1, a2)
     ap = jdot_thetadot(a0, a1, a2, kc, jc, w0 + v0, w1 + v1, w2 + v2)
     am = jdot_thetadot(a0, a1, a2, kc, jc, w0 - v0, w1 - v1, w2 - v2)
-    g = prm[P_G]
     pdd = (jc[0][0] * u0 + jc[1][0] * u1 + jc[2][0] * u2 + 0.25 * (ap[0] - am[0]),
            jc[0][1] * u0 + jc[1][1] * u1 + jc[2][1] * u2 + 0.25 * (ap[1] - am[1]),
            jc[0][2] * u0 + jc[1][2] * u1 + jc[2][2] * u2 + 0.25 * (ap[2] - am[2]))
-    pg = (pdd[0], pdd[1], pdd[2] + g)
-    ar = (a0, a1, a2)
-    exact = prm[P_EXACT] != 0.0
-    la = prm[P_LA]
+    # the rods' sum_k b_k qdd_r,k + b'_k thetadot_k qd_r,k (polarized)
     wv0, wv1, wv2 = w0 * v0, w1 * v1, w2 * v2
     sb = (a0.db[0] * u0 + a1.db[0] * u1 + a2.db[0] * u2
           + a0.ddb[0] * wv0 + a1.ddb[0] * wv1 + a2.ddb[0] * wv2,
@@ -240,16 +244,9 @@ def passivity_regressor_kernel(prm, theta, thetadot, qd_r, qdd_r, wf, out):
           + a0.ddb[1] * wv0 + a1.ddb[1] * wv1 + a2.ddb[1] * wv2,
           a0.db[2] * u0 + a1.db[2] * u1 + a2.db[2] * u2
           + a0.ddb[2] * wv0 + a1.ddb[2] * wv1 + a2.ddb[2] * wv2)
-    col = 4 if exact else 3
+    col = _rigid_columns(prm, (a0, a1, a2), jc, pdd, qdd_r, sb, out)
     eps = prm[P_EPS]
     for i in range(3):
-        out[i, :] = 0.0
-        out[i, 0] = qdd_r[i]
-        out[i, 1] = -g * ar[i].cos
-        out[i, 2] = dot3(jc[i], pg)
-        if exact:
-            out[i, 3] = (-la * la / 3.0 * qdd_r[i] - dot3(jc[i], pdd)
-                         + (dot3(ar[i].db, pdd) + dot3(jc[i], sb)) / 3.0)
         out[i, col + i] = wf[i]
         out[i, col + 3 + i] = math.tanh(wf[i] / eps)
     return ST_OK

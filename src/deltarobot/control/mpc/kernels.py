@@ -23,7 +23,15 @@ from ...linalg3 import solve_spd3_into
 from ..dob import dob_update
 from . import layout as F
 from .layout import ND, NU, NX, get, mat, put, real, vec
-from .working_set import FM, R_DONE, R_QP, accept_unconstrained, bound_rows, stage_working_rows
+from .working_set import (
+    FM,
+    R_DONE,
+    R_QP,
+    accept_unconstrained,
+    bound_rows,
+    linear_step,
+    stage_working_rows,
+)
 
 #: Return codes of :func:`prepare` besides R_DONE, R_QP and the negated ST_* codes of
 #: the dynamics kernel.
@@ -184,13 +192,7 @@ def predict_start_state(prm, index, reals, ints, qd_act, qdd_act):
                 return False
         for i in range(3):
             w[i] += dh[i]
-        for r in range(NX):
-            acc = 0.0
-            for c in range(NX):
-                acc += A[r, c] * x0[c]
-            for c in range(NU):
-                acc += B[r, c] * w[c]
-            xt[r] = acc
+        linear_step(A, B, x0, w, xt)
         for r in range(NX):
             x0[r] = xt[r]
         if j == 0:  # the estimator's prediction for the next sample
@@ -285,13 +287,7 @@ def parameter_vector(index, reals, ints, qref, qdref):
         X[0, i] = qref[0, i] - thop[i]
         X[0, 3 + i] = qdref[0, i]
     for k in range(N):
-        for r in range(NX):
-            acc = 0.0
-            for c in range(NX):
-                acc += A[r, c] * X[k, c]
-            for c in range(NU):
-                acc += B[r, c] * uref[k, c]
-            X[k + 1, r] = acc
+        linear_step(A, B, X[k], uref[k], X[k + 1])
         o = NX + NX * k
         for i in range(3):
             p[o + i] = X[k + 1, i] - (qref[k + 1, i] - thop[i])

@@ -17,6 +17,7 @@ and the field constant, e.g. ``mat(reals, index, F.MODEL_A)``; Python code uses
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -197,12 +198,13 @@ class Buffers:
 
     def __init__(self, sizes: Sizes) -> None:
         self.sizes = sizes
-        self.index = np.zeros((len(FIELDS), 3), dtype=np.int64)
+        rows = []
         used = {REAL: 0, INT: 0}
-        for f, spec in enumerate(FIELDS):
+        for spec in FIELDS:
             ext = spec.extents(sizes)
-            self.index[f] = (used[spec.dtype], ext[0], ext[1] if len(ext) > 1 else 1)
-            used[spec.dtype] += int(np.prod(ext))
+            rows.append((used[spec.dtype], ext[0], ext[1] if len(ext) > 1 else 1))
+            used[spec.dtype] += math.prod(ext)
+        self.index = np.array(rows, dtype=np.int64).reshape(len(FIELDS), 3)
         self.reals = np.zeros(max(used[REAL], 1))
         self.ints = np.zeros(max(used[INT], 1), dtype=np.int64)
 

@@ -38,15 +38,23 @@ def tau_row(T, tk, mu, k, i):
 
 
 @njit(cache=True, error_model="numpy", fastmath=FM)
-def model_step(A, B, x, mu, k3, uref_k, x_next):
-    """x_next = A x + B (mu_k + u_ref,k), mu_k = mu[k3:k3 + 3] (x: its first 6 entries)."""
+def linear_step(A, B, x, w, x_next):
+    """The prediction model's step x_next = A x + B w (x: its first 6 entries; w: 3
+    entries, an array or a tuple)."""
     for r in range(NX):
         acc = 0.0
         for c in range(NX):
             acc += A[r, c] * x[c]
         for c in range(NU):
-            acc += B[r, c] * (mu[k3 + c] + uref_k[c])
+            acc += B[r, c] * w[c]
         x_next[r] = acc
+
+
+@njit(cache=True, error_model="numpy", fastmath=FM)
+def model_step(A, B, x, mu, k3, uref_k, x_next):
+    """x_next = A x + B (mu_k + u_ref,k), mu_k = mu[k3:k3 + 3] (x: its first 6 entries)."""
+    linear_step(A, B, x, (mu[k3] + uref_k[0], mu[k3 + 1] + uref_k[1], mu[k3 + 2] + uref_k[2]),
+                x_next)
 
 
 @njit(cache=True, error_model="numpy", fastmath=FM)
