@@ -18,6 +18,7 @@ import deltarobot as dr
 from deltarobot import memo
 from deltarobot.control.mpc import MPC
 from deltarobot.control.mpc.design import DESIGN_CACHE
+from deltarobot.control.mpc.layout import copy_history, history_spans
 from deltarobot.control.mpc.step import KIND_MPC
 from deltarobot.sensors import SensorModel
 from deltarobot.simulate import LoopStatus
@@ -76,6 +77,48 @@ def test_python_loop_equals_compiled_loop_with_ldp(tight, fast):
     assert np.isfinite(a.compute_time).sum() == 100
     assert ca.stats == cb.stats and ca.last == cb.last
     np.testing.assert_array_equal(ca.disturbance, cb.disturbance)
+
+
+@pytest.mark.parametrize("kw", [{}, {"dob": True}, {"delay": 0, "du_weight": 1e-8}],
+                         ids=["base", "dob", "delay0-du-weight"])
+def test_restored_history_repeats_a_step(tight, fast, kw):
+    """Restoring the fields of layout.HISTORY saved before a step repeats that step
+    exactly, QP steps included (the compiled loop's timing replay relies on it).
+    Reference: the step's command in the uninterrupted run."""
+    ctrl, res = _run(tight, fast, "ldp", False, **kw)
+    law = ctrl.compiled_law()
+    assert law is not None and law.offsets is not None
+    rspans, ispans = history_spans(law.offsets)
+    q, qd, qdd = (np.ascontiguousarray(a) for a in ctrl_reference(ctrl, fast, len(res.t)))
+    w = ctrl.preview + 1
+    ctrl.reset(q[0])
+    saved = {}
+    for k in range(len(res.t)):
+        if k % 23 == 0:
+            rs = np.empty(int(rspans[:, 1].sum()))
+            ins = np.empty(int(ispans[:, 1].sum()), dtype=np.int64)
+            copy_history(law.state, rspans, rs, True)
+            copy_history(law.ints, ispans, ins, True)
+            saved[k] = (rs, ins)
+        u = ctrl.compute(res.theta_meas[k], res.thetadot_meas[k], q[k:k + w], qd[k:k + w],
+                         qdd[k:k + w])
+        np.testing.assert_array_equal(u, res.tau_cmd[k])  # the run again, step by step
+        if k in saved:
+            saved[k] += (ctrl.last["qp"],)
+    assert sum(v[2] for v in saved.values()) > 3  # QP steps among the repeated ones
+    for k, (rs, ins, _) in saved.items():  # now from the end of the run
+        copy_history(law.state, rspans, rs, False)
+        copy_history(law.ints, ispans, ins, False)
+        u = ctrl.compute(res.theta_meas[k], res.thetadot_meas[k], q[k:k + w], qd[k:k + w],
+                         qdd[k:k + w])
+        np.testing.assert_array_equal(u, res.tau_cmd[k], err_msg=f"step {k}")
+
+
+def ctrl_reference(ctrl, traj, n):
+    """The joint reference the closed loop gives `ctrl` for a run of n steps."""
+    from deltarobot.simulate import reference_samples
+
+    return reference_samples(traj, ctrl.robot, n, ctrl.ts, ctrl.preview)[:3]
 
 
 def test_compiled_law_only_with_the_own_solver(tight):

@@ -40,6 +40,7 @@ from numba import njit
 from . import kinematics
 from .control.base import CompiledLaw, Controller
 from .control.laws import CLASSICAL_KINDS, classical_law, law_kernel
+from .control.mpc.layout import copy_history, history_spans
 from .control.mpc.step import KIND_MPC, mpc_step
 from .dynamics import gravity
 from .errors import DeltaError, InputError
@@ -204,13 +205,13 @@ def simulate(robot: DeltaRobot, controller: Controller, trajectory: Trajectory, 
     logs = LoopLogs(n)
     refs = (q_ref, qd_ref, qdd_ref)
     wall0 = time.perf_counter()
-    start: list[np.ndarray] = []
+    history: _MpcHistory | None = None
     if use_compiled:
         assert law is not None and step_kernel is not None
-        if law.kind == KIND_MPC:  # for the replay of its steps in sequence
-            start = [a.copy() for a in law.mutable()]
-        status, k_end = _run_compiled(the_plant, step_kernel(), law, controller.preview,
-                                      sensor, refs, delay, ts, n, logs)
+        if law.kind == KIND_MPC:  # its memory before the steps the replay times
+            history = _MpcHistory(law, n)
+        status, k_end = _run_compiled(the_plant, step_kernel(), law, history,
+                                      controller.preview, sensor, refs, delay, ts, n, logs)
         if progress is not None:
             progress(n, n)
     else:
@@ -221,7 +222,7 @@ def simulate(robot: DeltaRobot, controller: Controller, trajectory: Trajectory, 
     m = max(k_end, 0)
     if use_compiled and m > 0:
         assert law is not None
-        logs.compute_time[:m] = _replay_timing(controller, law, logs, refs, m, start)
+        logs.compute_time[:m] = _replay_timing(controller, law, logs, refs, m, history)
     meta = {
         "controller": controller.name, "controller_class": type(controller).__name__,
         "gains": controller.gains(), "ts": ts, "compute_delay": compute_delay,
@@ -444,18 +445,25 @@ def _law_loop(law, plant, sensor, refs, w, delay, ts, n, div_rad, logs):
 
 
 @njit(cache=True, error_model="numpy")
-def _mpc_loop(law, plant, sensor, refs, w, delay, ts, n, div_rad, logs):
+def _mpc_loop(law, history, plant, sensor, refs, w, delay, ts, n, div_rad, logs):
     """:func:`_classical_loop` with the MPC's step
     :func:`~deltarobot.control.mpc.step.mpc_step`, `law` = (model, index, reals, ints,
-    flags) of its buffers."""
+    flags) of its buffers; saves its memory before the steps of `history` =
+    :meth:`_MpcHistory.loop_args`."""
     rprm, mi, cs, mints, mflags = law
+    steps, rspans, ispans, rsnap, isnap = history
     q_ref, qd_ref, qdd_ref = refs
     l_tm, l_tdm = logs[2], logs[3]
     applied = np.empty(3)
     cmd = np.empty(3)
+    j = 0
     for k in range(n):
         if not _sense(k, plant, sensor, q_ref, div_rad, logs):
             return _DIVERGED, k
+        if j < steps.size and steps[j] == k:
+            copy_history(cs, rspans, rsnap[j], True)
+            copy_history(mints, ispans, isnap[j], True)
+            j += 1
         if mpc_step(rprm, mi, cs, mints, mflags, l_tm[k], l_tdm[k], q_ref[k:k + w],
                     qd_ref[k:k + w], qdd_ref[k:k + w], cmd) != 0:
             return _CONTROLLER_FAILED, k
@@ -464,13 +472,15 @@ def _mpc_loop(law, plant, sensor, refs, w, delay, ts, n, div_rad, logs):
     return _DONE, n
 
 
-def _run_compiled(plant: Any, ka: Any, law: CompiledLaw, preview: int, sensor: Sensor,
-                  refs: Refs, delay: CommandDelay, ts: float, n: int,
-                  logs: LoopLogs) -> tuple[LoopStatus, int]:
+def _run_compiled(plant: Any, ka: Any, law: CompiledLaw, history: _MpcHistory | None,
+                  preview: int, sensor: Sensor, refs: Refs, delay: CommandDelay, ts: float,
+                  n: int, logs: LoopLogs) -> tuple[LoopStatus, int]:
     args = ((ka.prm, ka.opts, ka.x, ka.out), sensor.kernel_args, refs, preview + 1,
             (delay.ring, delay.u0), ts, n, DIVERGENCE_RAD, logs.kernel_arrays())
     if law.kind == KIND_MPC:
-        st, k = _mpc_loop((law.model, law.offsets, law.state, law.ints, law.flags), *args)
+        assert history is not None
+        st, k = _mpc_loop((law.model, law.offsets, law.state, law.ints, law.flags),
+                          history.loop_args(), *args)
     elif law.kind in CLASSICAL_KINDS:
         st, k = _classical_loop((law.kind, law.model, law.params, law.state), *args)
     else:
@@ -482,44 +492,54 @@ def _run_compiled(plant: Any, ka: Any, law: CompiledLaw, preview: int, sensor: S
 _REPLAY_MAX = 100  # timed steps: the laws do the same work every step
 
 
-@njit(cache=True, error_model="numpy")
-def _mpc_advance(prm, index, reals, ints, flags, l_tm, l_tdm, q_ref, qd_ref, qdd_ref, w, k0,
-                 k1):
-    """The MPC's steps k0..k1-1 again on the logged measurements (commands dropped)."""
-    cmd = np.empty(3)
-    for k in range(k0, k1):
-        mpc_step(prm, index, reals, ints, flags, l_tm[k], l_tdm[k], q_ref[k:k + w],
-                 qd_ref[k:k + w], qdd_ref[k:k + w], cmd)
+def _timed_steps(m: int) -> np.ndarray:
+    """The steps of a run of `m` steps whose compute time is measured: up to
+    _REPLAY_MAX, evenly spaced."""
+    return np.unique(np.linspace(0, m - 1, min(m, _REPLAY_MAX)).astype(np.int64))
+
+
+class _MpcHistory:
+    """The MPC's memory (:data:`~deltarobot.control.mpc.layout.HISTORY`) before each
+    step a run of `n` steps will time, saved by the compiled loop, restored by
+    :func:`_replay_timing`."""
+
+    def __init__(self, law: CompiledLaw, n: int) -> None:
+        assert law.offsets is not None
+        self.steps = _timed_steps(n)
+        self.rspans, self.ispans = history_spans(law.offsets)
+        self.reals = np.empty((self.steps.size, int(self.rspans[:, 1].sum())))
+        self.ints = np.empty((self.steps.size, int(self.ispans[:, 1].sum())), dtype=np.int64)
+
+    def loop_args(self) -> tuple[np.ndarray, ...]:
+        """(steps, real spans, int spans, real snapshots, int snapshots)."""
+        return self.steps, self.rspans, self.ispans, self.reals, self.ints
+
+    def restore(self, j: int, law: CompiledLaw) -> None:
+        """The law's memory as it was before timed step number `j`."""
+        copy_history(law.state, self.rspans, self.reals[j], False)
+        copy_history(law.ints, self.ispans, self.ints[j], False)
 
 
 def _replay_timing(ctrl: Controller, law: CompiledLaw, logs: LoopLogs, refs: Refs,
-                   m: int, start: list[np.ndarray]) -> np.ndarray:
+                   m: int, history: _MpcHistory | None) -> np.ndarray:
     """Controller compute time per step, s, measured by calling it from Python on the
     logged measurements (at up to _REPLAY_MAX evenly spaced steps; NaN elsewhere).
     The classical laws do the same work every step, so a sample gives the
     distribution. The MPC's work depends on its history (active constraints, warm
-    start): from its state at the start (`start`) it runs again in sequence, the
-    steps between the timed ones compiled, so each timed step does exactly the work
-    it did in the run. The law's state is restored afterwards; a step that raises is
-    NaN."""
+    start): the compiled loop saved its memory before each step to be timed
+    (`history`), restored here, so each timed step does exactly the work it did in the
+    run (a run that ended early times the planned steps it reached). The law's state
+    is restored afterwards; a step that raises is NaN."""
     q_ref, qd_ref, qdd_ref = refs
     out = np.full(m, np.nan)
-    idx = np.unique(np.linspace(0, m - 1, min(m, _REPLAY_MAX)).astype(int))
+    idx = _timed_steps(m) if history is None else history.steps[history.steps < m]
     saved = [a.copy() for a in law.mutable()]
     clock = time.perf_counter_ns
     w = ctrl.preview + 1
-    in_sequence = law.kind == KIND_MPC and bool(start)
-    if in_sequence:
-        for a, v in zip(law.mutable(), start, strict=True):
-            a[...] = v
-    done = 0
     try:
-        for k in idx:
-            if in_sequence:
-                _mpc_advance(law.model, law.offsets, law.state, law.ints, law.flags,
-                             logs.theta_meas, logs.thetadot_meas, q_ref, qd_ref, qdd_ref,
-                             w, done, k)
-                done = k + 1
+        for j, k in enumerate(idx.tolist()):
+            if history is not None:
+                history.restore(j, law)
             tm = logs.theta_meas[k]
             tdm = logs.thetadot_meas[k]
             qr, qdr, qddr = q_ref[k:k + w], qd_ref[k:k + w], qdd_ref[k:k + w]

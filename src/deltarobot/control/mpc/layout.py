@@ -184,6 +184,14 @@ DOB_SPEED = _field((3,))  #: the measured speed, for its update
 STATS = _field((5,), INT)  #: steps, qp_solves, solves, iterations, fallbacks
 LAST = _field((4,), INT)  #: the last step: qp (0/1), active rows, iterations, status
 
+#: The fields a step reads from the steps before it, the MPC's memory: the estimator's
+#: prediction, the commands in flight, the previous deviation and command, the warm
+#: start, the observer's state, the counters (and the inner loop's T and n, constant
+#: for the linearized model). Every other working field is written by a step before it
+#: reads it, so restoring these (:func:`copy_history`) repeats a step exactly.
+HISTORY = (PREDICTED, FIRST_STEP, IN_FLIGHT, TORQUE_GAIN, TORQUE_BIAS, MU_PREV, TAU_PREV,
+           ACTIVE, DOB_STATE, DOB_EST, STATS, LAST)
+
 
 class Buffers:
     """The two flat buffers and their index, allocated from :data:`FIELDS`.
@@ -223,6 +231,33 @@ class Buffers:
     def set(self, field: int, value: Any) -> None:
         """Write `value` (broadcast) into the field."""
         self.view(field)[...] = value
+
+
+def history_spans(index: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The :data:`HISTORY` fields as (offset, length) rows (int64, (k, 2)): those in
+    ``reals``, those in ``ints``, for :func:`copy_history` (`index` of a
+    :class:`Buffers`)."""
+    spans: dict[np.dtype, list[tuple[int, int]]] = {REAL: [], INT: []}
+    for f in HISTORY:
+        spans[FIELDS[f].dtype].append((int(index[f, 0]), int(index[f, 1] * index[f, 2])))
+    return (np.array(spans[REAL], dtype=np.int64).reshape(-1, 2),
+            np.array(spans[INT], dtype=np.int64).reshape(-1, 2))
+
+
+@njit(cache=True)
+def copy_history(buf, spans, snap, save):
+    """Copy the entries of `buf` in `spans` (rows (offset, length) of
+    :func:`history_spans`) into `snap` (save) or back from it (not save); `snap`
+    holds their lengths' sum."""
+    j = 0
+    for s in range(spans.shape[0]):
+        o = spans[s, 0]
+        for i in range(spans[s, 1]):
+            if save:
+                snap[j] = buf[o + i]
+            else:
+                buf[o + i] = snap[j]
+            j += 1
 
 
 # ---- compiled accessors -----------------------------------------------------------------
