@@ -154,7 +154,7 @@ def summary_render(n: int) -> list[dict]:
         t0 = time.perf_counter()
         files = write_summary(d)
         t_all = time.perf_counter() - t0
-    assert len(s.rows) == n and "summary.html" in files
+    assert s.stored == n and "summary.html" in files
     return [{"name": f"sweep summary of {n} rows: summarize", "value": t_sum, "unit": "s"},
             {"name": f"sweep summary of {n} rows: write_summary", "value": t_all, "unit": "s",
              "note": "read, statistics, 2 PNGs, summary.html, cases.csv"},

@@ -7,8 +7,9 @@
 
 Modules: :mod:`.spec` (sweep files, axes, cases and their seeds), :mod:`.store` (the
 SQLite results store, CSV/Parquet export), :mod:`.runner` (processes or Dask, resume),
-:mod:`.summary` (per-controller distributions, worst cases, summary.html), :mod:`.cli`
-(the ``deltarobot sweep`` and ``sweep-summary`` commands).
+:mod:`.summary` (per-controller distributions, worst cases, the figures),
+:mod:`.summary_page` (summary.html), :mod:`.cli` (the ``deltarobot sweep`` and
+``sweep-summary`` commands).
 """
 
 from __future__ import annotations
@@ -22,11 +23,12 @@ from .store import (
     export_csv,
     export_parquet,
     read_cases,
+    read_columns,
     read_meta,
 )
 from .summary import SweepSummary, summarize, write_summary
 
 __all__ = ["DB_NAME", "THREAD_ENV", "Axis", "Case", "MissingExtraError", "ResultStore",
            "SweepRun", "SweepSpec", "SweepSummary", "execute_case", "export_csv",
-           "export_parquet", "load_sweep", "read_cases", "read_meta", "run_case", "run_sweep",
-           "summarize", "write_summary"]
+           "export_parquet", "load_sweep", "read_cases", "read_columns", "read_meta", "run_case",
+           "run_sweep", "summarize", "write_summary"]

@@ -33,7 +33,7 @@ def _print_summary(s: Any) -> None:
     from .summary import label
 
     head, scale = label(s.metric)
-    t = Table(title=f"sweep {s.meta.get('name', '')}: {len(s.rows)} of {s.total} cases "
+    t = Table(title=f"sweep {s.meta.get('name', '')}: {s.stored} of {s.total} cases "
                     f"stored ({head}, over the cases that did not diverge)")
     for c in ("controller", "cases", "failed", "diverged", "median", "p95", "max"):
         t.add_column(c, justify="left" if c == "controller" else "right")

@@ -48,6 +48,8 @@ from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from ..errors import ConfigError
 from ..metrics import KEYS
 from ..util import MissingExtraError, jsonable
@@ -296,6 +298,49 @@ def read_cases(db: str | Path, *, status: str | None = None) -> list[dict[str, A
     return rows
 
 
+def read_columns(db: str | Path, names: Sequence[str] | None = None, *,
+                 numbers: Iterable[str] = ()) -> dict[str, np.ndarray]:
+    """Columns of ``cases`` (a results file or its folder), in id order, read with one
+    query and nothing decoded: what the summary of many cases reads instead of
+    :func:`read_cases`.
+
+    Parameters
+    ----------
+    names : sequence of str, optional
+        The columns to read (default: every one); names the table does not have are
+        left out of the result.
+    numbers : iterable of str
+        Columns to return as float64 arrays, NULL and anything not a number (text) as
+        NaN; the others are object arrays of the stored values (NULL as None).
+
+    Returns
+    -------
+    dict of str to ndarray
+        Column name -> its values, shape ``(n_rows,)``, in the table's column order.
+    """
+    con = _read_only(_db(db))
+    try:
+        have = [r[1] for r in con.execute("PRAGMA table_info(cases)")]
+        want = have if names is None else [c for c in have if c in set(names)]
+        real = set(numbers)
+        sel = [f"CASE WHEN typeof({_q(c)}) IN ('integer', 'real') THEN {_q(c)} END"
+               if c in real else _q(c) for c in want]
+        rows = (con.execute(f"SELECT {', '.join(sel)} FROM cases ORDER BY case_id").fetchall()
+                if want else [])
+    finally:
+        con.close()
+    columns = list(zip(*rows, strict=True)) if rows else [()] * len(want)
+    out: dict[str, np.ndarray] = {}
+    for c, vals in zip(want, columns, strict=True):
+        if c in real:
+            out[c] = np.array(vals, dtype=np.float64)  # None -> NaN
+        else:
+            a = np.empty(len(vals), dtype=object)
+            a[:] = vals
+            out[c] = a
+    return out
+
+
 def _columns_and_rows(db: str | Path) -> tuple[list[str], Iterable[Sequence[Any]]]:
     con = _read_only(_db(db))
     cur = con.execute("SELECT * FROM cases ORDER BY case_id")
@@ -321,8 +366,7 @@ def export_csv(db: str | Path, path: str | Path) -> Path:
     with open(out, "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(cols)
-        for r in rows:
-            w.writerow(["" if v is None else v for v in r])
+        w.writerows(rows)  # None as an empty field
     return out
 
 
