@@ -100,3 +100,35 @@ def test_path_deviation_short_paths_and_non_finite_points():
     d = path_deviation(p, path)
     assert d[0] == 2.0 and np.isnan(d[1]) and d[2] == 5.0
     assert path_deviation(p[:1], path[:1])[0] == pytest.approx(np.hypot(0.5, 2.0))
+
+
+def _exhaustive_same_rounding(p, path):
+    """The minimum over every segment of the kernel's own distance formula, evaluated
+    in the same order of operations with numpy (IEEE arithmetic: the same bits), with
+    no pruning."""
+    a, ab = path[:-1], path[1:] - path[:-1]
+    den = ab[:, 0] * ab[:, 0] + ab[:, 1] * ab[:, 1] + ab[:, 2] * ab[:, 2]
+    out = np.empty(len(p))
+    for i, q in enumerate(p):
+        num = ((q[0] - a[:, 0]) * ab[:, 0] + (q[1] - a[:, 1]) * ab[:, 1]
+               + (q[2] - a[:, 2]) * ab[:, 2])
+        with np.errstate(invalid="ignore", divide="ignore"):
+            u = np.where(den > 0.0, np.minimum(np.maximum(num / den, 0.0), 1.0), 0.0)
+        d = [q[j] - (a[:, j] + u * ab[:, j]) for j in range(3)]
+        out[i] = math.sqrt(np.min(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]))
+    return out
+
+
+@pytest.mark.parametrize(("offset", "noise"), [(0.0, 1e-12), (100.0, 1e-9), (-0.9, 3e-4)])
+def test_path_deviation_pruning_is_exact(offset, noise):
+    """Points on or very near a path far from the origin: the pruned search returns
+    exactly the exhaustive minimum (the margin covers the rounding of the boxes)."""
+    rng = np.random.default_rng(3)
+    s = np.linspace(0.0, 1.0, 2501)
+    path = offset + np.stack([0.2 * np.sin(2 * np.pi * s), 0.05 * s, 0.03 * np.cos(6 * s)],
+                             axis=-1)
+    path[700:800] = path[700]  # a rest: zero-length segments
+    idx = rng.integers(0, len(path), 300)
+    p = path[idx] + rng.normal(0.0, noise, (300, 3))
+    p[:3] = path[0], path[750], path[-1]  # on vertices
+    np.testing.assert_array_equal(path_deviation(p, path), _exhaustive_same_rounding(p, path))

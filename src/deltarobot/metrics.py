@@ -61,7 +61,7 @@ TABLE: tuple[tuple[str, str, str, str, float], ...] = tuple(
         [c.strip() for c in line.split("|")] for line in _TABLE_TEXT.strip().splitlines()))
 
 
-_FAN = 16  #: children of a node of the path kernel's sphere tree
+_FAN = 8  #: children of a node of the path kernel's box tree
 _MAX_LEVELS = 24  #: 8^23 segments: any path
 
 
@@ -83,10 +83,10 @@ def _segment_distance2(p, path, s):
 
 
 @njit(cache=True, error_model="numpy")
-def _sphere_tree(path, n_seg):
-    """Bounding spheres of runs of 8, 64, 512, ... segments: centres (k, 3), radii (k,)
-    and where each level starts (level l >= 1 covers 8^l segments a node; level l's
-    nodes are ``start[l - 1]:start[l]``); returns also the number of levels."""
+def _box_tree(path, n_seg):
+    """Axis-aligned bounding boxes of runs of 8, 64, 512, ... segments: corners lo, hi
+    (k, 3) and where each level starts (level l covers 8^(l + 1) segments a node; its
+    nodes are ``start[l]:start[l + 1]``); returns also the number of levels."""
     counts = np.zeros(_MAX_LEVELS, np.int64)
     n_lev = 0
     size = 1
@@ -100,8 +100,8 @@ def _sphere_tree(path, n_seg):
     start = np.zeros(n_lev + 1, np.int64)
     for lev in range(n_lev):
         start[lev + 1] = start[lev] + counts[lev]
-    centre = np.empty((start[n_lev], 3))
-    radius = np.empty(start[n_lev])
+    lo = np.empty((start[n_lev], 3))
+    hi = np.empty((start[n_lev], 3))
     size = 1
     for lev in range(n_lev):
         size *= _FAN
@@ -109,19 +109,13 @@ def _sphere_tree(path, n_seg):
             v0, v1 = b * size, min((b + 1) * size, n_seg)  # the vertices v0..v1
             node = start[lev] + b
             for j in range(3):
-                lo, hi = path[v0, j], path[v0, j]
+                low, high = path[v0, j], path[v0, j]
                 for v in range(v0, v1 + 1):
-                    lo = min(lo, path[v, j])
-                    hi = max(hi, path[v, j])
-                centre[node, j] = 0.5 * (lo + hi)
-            r2 = 0.0
-            for v in range(v0, v1 + 1):
-                d0 = path[v, 0] - centre[node, 0]
-                d1 = path[v, 1] - centre[node, 1]
-                d2 = path[v, 2] - centre[node, 2]
-                r2 = max(r2, d0 * d0 + d1 * d1 + d2 * d2)
-            radius[node] = math.sqrt(r2)
-    return centre, radius, start, n_lev
+                    low = min(low, path[v, j])
+                    high = max(high, path[v, j])
+                lo[node, j] = low
+                hi[node, j] = high
+    return lo, hi, start, n_lev
 
 
 @njit(cache=True, error_model="numpy")
@@ -129,20 +123,28 @@ def path_deviation_kernel(p, path, out):
     """Write into `out` (n,) the distance from each point of `p` (n, 3) to the polyline
     `path` (m >= 2, 3): the minimum over every segment, m.
 
-    A tree of bounding spheres over runs of 8, 64, 512, ... segments prunes the search:
-    a sphere farther than the best distance so far (with a margin far above rounding)
-    cannot hold the minimum, so the result is the exhaustive minimum. The search starts
-    from the previous point's nearest segment (the platform moves continuously)."""
+    A tree of axis-aligned boxes over runs of 8, 64, 512, ... segments prunes the
+    search: a box farther than the best distance so far (with a margin far above
+    rounding) cannot hold the minimum, so the result is the exhaustive minimum. Boxes
+    bound the runs of a path far more tightly than spheres where it is straight. The
+    search starts from the previous point's nearest segment (the platform moves
+    continuously)."""
     n_seg = path.shape[0] - 1
-    centre, radius, start, n_lev = _sphere_tree(path, n_seg)
+    lo, hi, start, n_lev = _box_tree(path, n_seg)
+    # the margin: rounding of coordinates of this size, many times over
+    size = 0.0
+    for v in range(path.shape[0]):
+        for j in range(3):
+            size = max(size, abs(path[v, j]))
     stack_lev = np.empty(_FAN * _MAX_LEVELS + _FAN, np.int64)
     stack_idx = np.empty(_FAN * _MAX_LEVELS + _FAN, np.int64)
     hint = 0
     for i in range(p.shape[0]):
         pi = p[i]
+        tol = 1e-12 * (1.0 + size + abs(pi[0]) + abs(pi[1]) + abs(pi[2]))
         best2 = _segment_distance2(pi, path, hint)
         best_seg = hint
-        best = math.sqrt(best2)
+        bound2 = (math.sqrt(best2) * (1.0 + 1e-9) + tol) ** 2
         top = 0
         for b in range(start[n_lev] - start[n_lev - 1]):
             stack_lev[top] = n_lev - 1
@@ -152,12 +154,11 @@ def path_deviation_kernel(p, path, out):
             top -= 1
             lev, b = stack_lev[top], stack_idx[top]
             node = start[lev] + b
-            d0 = pi[0] - centre[node, 0]
-            d1 = pi[1] - centre[node, 1]
-            d2 = pi[2] - centre[node, 2]
-            dc = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-            r = radius[node]
-            if dc - r > best + 1e-9 * (dc + r) + 1e-15:
+            e2 = 0.0  # squared distance from pi to the box
+            for j in range(3):
+                e = max(lo[node, j] - pi[j], pi[j] - hi[node, j], 0.0)
+                e2 += e * e
+            if e2 > bound2:
                 continue
             if lev == 0:
                 for s in range(b * _FAN, min((b + 1) * _FAN, n_seg)):
@@ -165,7 +166,7 @@ def path_deviation_kernel(p, path, out):
                     if d < best2:
                         best2 = d
                         best_seg = s
-                        best = math.sqrt(best2)
+                        bound2 = (math.sqrt(best2) * (1.0 + 1e-9) + tol) ** 2
             else:
                 n_child = start[lev] - start[lev - 1]
                 for c in range(b * _FAN, min((b + 1) * _FAN, n_child)):
@@ -173,7 +174,7 @@ def path_deviation_kernel(p, path, out):
                     stack_idx[top] = c
                     top += 1
         hint = best_seg
-        out[i] = best
+        out[i] = math.sqrt(best2)
 
 
 def path_deviation(p: np.ndarray, path: np.ndarray) -> np.ndarray:
