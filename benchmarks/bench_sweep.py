@@ -107,14 +107,18 @@ def case_overhead(samples: int) -> list[dict]:
         sim_cpu[c.controller].append(time.process_time() - c0)
         sim_wall[c.controller].append(time.perf_counter() - w0)
     rows = []
+    load = os.getloadavg()[0]
     for k in COMPILED_LAWS:
         w, sw = float(np.median(wall[k])), float(np.median(sim_wall[k]))
         cp, sc_ = float(np.median(cpu[k])), float(np.median(sim_cpu[k]))
         rows.append({"name": f"sweep case / its dr.simulate, {k} (median, wall)",
                      "value": w / sw, "unit": "x", "budget": "<= 2",
-                     "note": f"case {w * 1e3:.2f} ms, simulate {sw * 1e3:.2f} ms; CPU "
-                             f"{cp * 1e3:.2f} / {sc_ * 1e3:.2f} ms = {cp / sc_:.2f}x; "
-                             f"{len(wall[k])} cases, load {os.getloadavg()[0]:.1f}"})
+                     "note": f"case {w * 1e3:.2f} ms, simulate {sw * 1e3:.2f} ms; "
+                             f"{len(wall[k])} cases, load {load:.1f}"})
+        rows.append({"name": f"sweep case / its dr.simulate, {k} (median, CPU)",
+                     "value": cp / sc_, "unit": "x", "budget": "<= 2",
+                     "note": f"case {cp * 1e3:.2f} ms, simulate {sc_ * 1e3:.2f} ms of CPU "
+                             "(time.process_time: the less sensitive to a shared machine)"})
     return rows
 
 
@@ -160,6 +164,23 @@ def summary_render(n: int) -> list[dict]:
              "note": "read, statistics, 2 PNGs, summary.html, cases.csv"},
             {"name": f"sweep store: {n} rows written in batches", "value": t_write,
              "unit": "s"}]
+
+
+def summary_of(db: Path) -> list[dict]:
+    """``write_summary`` of an existing store (copied to a temporary folder first), wall
+    and CPU: the same file timed before and after a change."""
+    import shutil
+
+    from deltarobot.sweeps import write_summary
+
+    with tempfile.TemporaryDirectory() as d:
+        src = Path(db) / "results.sqlite" if Path(db).is_dir() else Path(db)
+        shutil.copy(src, Path(d) / "results.sqlite")
+        c0, t0 = time.process_time(), time.perf_counter()
+        write_summary(d)
+        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    return [{"name": f"sweep summary of {src}: write_summary", "value": wall, "unit": "s",
+             "note": f"wall; CPU {cpu:.2f} s; load {os.getloadavg()[0]:.1f}"}]
 
 
 def scale(samples: int, dask: bool) -> dict:
@@ -245,13 +266,34 @@ if __name__ == "__main__":
     ap.add_argument("--dask", action="store_true", help="on a Dask LocalCluster")
     ap.add_argument("--overhead", action="store_true", help="the case / simulate ratios")
     ap.add_argument("--summary", type=int, default=0, help="time the summary of N rows")
+    ap.add_argument("--summary-of", type=Path, default=None,
+                    help="time the summary of this store (a results.sqlite or its folder)")
+    ap.add_argument("--out", type=Path, default=Path(__file__).resolve().parent / "results"
+                    / "bench_sweep.json", help="where to write the figures (JSON)")
     a = ap.parse_args()
+    figures: list[dict] = []
     if a.scale:
-        print(json.dumps(scale(a.cases, a.dask), indent=1))
+        res = scale(a.cases, a.dask)
+        print(json.dumps(res, indent=1))
+        figures.append({"name": f"sweep {res['cases']} cases, 2 "
+                                f"{'Dask workers' if a.dask else 'local processes'}",
+                        "value": res["wall_s"], "unit": "s", "budget": "<= 60", "note": res})
     if a.overhead:
-        for r in case_overhead(40):
-            print(f"{r['name']}: {r['value']:.2f} {r['unit']} ({r['note']})")
+        figures += case_overhead(40)
     if a.summary:
-        for r in summary_render(a.summary):
-            print(f"{r['name']}: {r['value']:.2f} {r['unit']}")
+        figures += summary_render(a.summary)
+    if a.summary_of is not None:
+        figures += summary_of(a.summary_of)
+    for r in figures:
+        note = r.get("note")
+        print(f"{r['name']}: {r['value']:.2f} {r['unit']}"
+              + (f" ({note})" if isinstance(note, str) else ""))
+    if figures:
+        from run import machine
+
+        a.out.parent.mkdir(parents=True, exist_ok=True)
+        a.out.write_text(json.dumps({"machine": machine(),
+                                     "time": time.strftime("%Y-%m-%dT%H:%M:%S"),
+                                     "figures": figures}, indent=2, default=str))
+        print(f"wrote {a.out}")
     sys.exit(0)

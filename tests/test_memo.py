@@ -102,3 +102,25 @@ def test_robot_key_names_every_parameter():
     assert memo.robot_key(r) != memo.robot_key(r.with_payload(1.0 + 1e-15))
     assert memo.robot_key(r) != memo.robot_key(r.replace(gravity=9.81 + 1e-12))
     assert memo.robot_key(r) == memo.robot_key(r.replace(masses={}))  # same values
+
+
+def test_feasibility_samples_shared_between_robots():
+    """The check's joint samples are taken once per reference and rate: the report for
+    another payload equals the one built afresh, and a report's arrays are its own."""
+    from deltarobot.trajectory.feasibility import check
+
+    sc = scenario()
+    run = sc.prepared
+    jt = run.trajectory.to_joint(run.plant_robot)
+    heavy = run.plant_robot.with_payload(2.5)
+    first = check(run.plant_robot, jt)
+    first.theta[:] = np.nan  # the caller's copy: the memo keeps its own
+    reused = check(heavy, jt)
+    assert memo.SAMPLES.hits >= 1
+    with memo.disabled():
+        fresh = check(heavy, jt)
+        other = check(heavy, sc.trajectory(heavy).to_joint(heavy), rate=3000.0)
+    for k in ("t", "theta", "thetadot", "thetaddot", "tau", "voltage"):
+        np.testing.assert_array_equal(getattr(reused, k), getattr(fresh, k), err_msg=k)
+    assert reused.peaks == fresh.peaks and reused.ok == fresh.ok
+    assert check(heavy, jt, rate=3000.0).t.size == other.t.size != fresh.t.size

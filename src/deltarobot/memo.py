@@ -1,6 +1,7 @@
 """Per-process reuse of what runs build from their settings: the validated scenarios of
 a sweep's samples, the robots, the references, the prepared runs (robots, reference,
-feasibility check) and the controllers' designs.
+feasibility check), the controllers' designs and the samples of a reference the
+feasibility check takes.
 
 A sweep's worker runs many cases that share most of their settings: the five
 controllers of one Monte-Carlo sample share the scenario, the robots and the
@@ -30,8 +31,8 @@ from typing import Any, TypeVar
 
 from .util import jsonable
 
-__all__ = ["DESIGNS", "MEMOS", "PREPARED", "ROBOTS", "SCENARIOS", "TRAJECTORIES", "Memo",
-           "disabled", "file_stamp", "robot_key", "settings_key"]
+__all__ = ["DESIGNS", "MEMOS", "PREPARED", "ROBOTS", "SAMPLES", "SCENARIOS", "TRAJECTORIES",
+           "Memo", "disabled", "file_stamp", "robot_key", "settings_key"]
 
 T = TypeVar("T")
 
@@ -86,8 +87,11 @@ TRAJECTORIES = Memo(8)
 PREPARED = Memo(8)
 #: Built-in controllers by their design settings
 DESIGNS = Memo(16)
+#: Samples of a reference that do not depend on the robot (the feasibility check's
+#: joint states, which every payload of a sweep shares), by the reference and the rate
+SAMPLES = Memo(8)
 #: Every memo of this module (what :func:`disabled` turns off)
-MEMOS = (SCENARIOS, ROBOTS, TRAJECTORIES, PREPARED, DESIGNS)
+MEMOS = (SCENARIOS, ROBOTS, TRAJECTORIES, PREPARED, DESIGNS, SAMPLES)
 
 
 def settings_key(*parts: Any) -> str:

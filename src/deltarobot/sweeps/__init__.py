@@ -26,7 +26,8 @@ from .store import (
     read_columns,
     read_meta,
 )
-from .summary import SweepSummary, summarize, write_summary
+from .summary import SweepSummary, summarize
+from .summary_page import write_summary
 
 __all__ = ["DB_NAME", "THREAD_ENV", "Axis", "Case", "MissingExtraError", "ResultStore",
            "SweepRun", "SweepSpec", "SweepSummary", "execute_case", "export_csv",

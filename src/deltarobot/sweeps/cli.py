@@ -126,7 +126,8 @@ def sweep(
             raise typer.Exit(130) from None
     files: dict[str, Path] = {}
     if summary:
-        from .summary import summarize, write_summary
+        from .summary import summarize
+        from .summary_page import write_summary
 
         files = write_summary(folder)
     outcome = {"out_dir": str(folder), "db": str(run.db), "total": run.total, "ran": run.ran,
@@ -155,7 +156,8 @@ def sweep_summary(
     as_json: Annotated[bool, typer.Option("--json", help="Print summary.json.")] = False,
 ) -> None:
     """Summarize a sweep (also while it runs): box plots, worst cases, summary.html."""
-    from .summary import summarize, write_summary
+    from .summary import summarize
+    from .summary_page import write_summary
 
     files = write_summary(folder, metric=metric, worst=worst)
     if as_json:

@@ -7,7 +7,7 @@ median, 95th percentile, max) of each key metric over the cases that did not div
 not mixed in). The worst cases are ranked by the sweep's ``[summary] metric``
 (default ``cart_err_max``, the precision goal), diverged ones first.
 
-:func:`write_summary` writes, next to ``results.sqlite``:
+:func:`~.summary_page.write_summary` writes, next to ``results.sqlite``:
 
 - ``distributions.png``: box plots per controller of the key metrics (units on the axes);
 - ``sensitivity.png``: the ranking metric against each numeric axis, per controller;
@@ -33,10 +33,10 @@ from typing import Any
 import numpy as np
 
 from ..util import jsonable
-from .store import DB_NAME, read_cases, read_meta
+from .store import read_cases, read_meta
 
-__all__ = ["BOX_METRICS", "LAST_CYCLE", "SweepSummary", "box_metrics", "plot_distributions",
-           "plot_sensitivity", "summarize", "write_summary"]
+__all__ = ["BOX_METRICS", "LAST_CYCLE", "SweepSummary", "axis_values", "box_metrics",
+           "numeric_axes", "plot_distributions", "plot_sensitivity", "summarize"]
 
 #: The metrics shown as distributions (keys of ``SimResult.metrics()``).
 BOX_METRICS = ("cart_err_max", "cart_err_rms", "path_dev_max", "joint_err_max",
@@ -407,50 +407,3 @@ def _axis_unit(key: str) -> str:
         return ""
     unit = doc.doc.split(",")[0].strip()
     return f" ({unit})" if unit in ("kg", "s", "m", "rad", "N", "Hz", "samples") else ""
-
-
-def write_summary(folder: str | Path, *, out: str | Path | None = None,
-                  metric: str | None = None, worst: int | None = None,
-                  csv: bool = True) -> dict[str, Path]:
-    """Write the summary of the sweep stored in `folder` (see the module doc).
-
-    Parameters
-    ----------
-    folder : str or Path
-        The sweep's output folder (or its results.sqlite).
-    out : str or Path, optional
-        Where to write (default: `folder`).
-    metric, worst : optional
-        See :func:`summarize`.
-    csv : bool
-        Also export the cases to ``cases.csv``.
-
-    Returns
-    -------
-    dict of str to Path
-        File name -> path of every file written.
-    """
-    from .store import export_csv
-    from .summary_page import build_html
-
-    src = Path(folder)
-    dest = Path(out) if out is not None else (src if src.is_dir() else src.parent)
-    dest.mkdir(parents=True, exist_ok=True)
-    s = summarize(src, metric=metric, worst=worst)
-    files: dict[str, Path] = {}
-    pngs = []
-    if s.stored:
-        for name, fig in (("distributions.png", plot_distributions(s)),
-                          ("sensitivity.png", plot_sensitivity(s))):
-            p = dest / name
-            fig.savefig(p, dpi=110)
-            files[name] = p
-            pngs.append(p)
-    files["summary.json"] = dest / "summary.json"
-    files["summary.json"].write_text(json.dumps(s.to_dict(), indent=2))
-    files["summary.html"] = dest / "summary.html"
-    files["summary.html"].write_text(build_html(s, pngs), encoding="utf-8")
-    if csv:
-        files["cases.csv"] = export_csv(src if src.is_file() else src / DB_NAME,
-                                        dest / "cases.csv")
-    return files

@@ -1,6 +1,7 @@
-"""The page of a sweep's summary: ``summary.html``, self-contained (plotly inlined, the
-PNG figures embedded; opens offline), with the tables of :mod:`.summary`'s statistics,
-interactive box plots and scatter plots, the failures and the sweep's settings.
+"""The files of a sweep's summary (:func:`write_summary`) and its page, ``summary.html``:
+self-contained (plotly inlined, the PNG figures embedded; opens offline), with the
+tables of :mod:`.summary`'s statistics, interactive box plots and scatter plots, the
+failures and the sweep's settings.
 
 The plotly figures are written as plain figure dicts (one trace per controller, the
 arrays as they are) and serialized without plotly's per-property validation, which on
@@ -22,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from ..util import fmt_number, jsonable
+from .store import DB_NAME
 from .summary import (
     _LOG,
     LAST_CYCLE,
@@ -31,9 +33,12 @@ from .summary import (
     colors,
     label,
     numeric_axes,
+    plot_distributions,
+    plot_sensitivity,
+    summarize,
 )
 
-__all__ = ["build_html", "plotly_boxes", "plotly_scatters"]
+__all__ = ["build_html", "plotly_boxes", "plotly_scatters", "write_summary"]
 
 _MAX_SCATTER = 20000  # points per interactive scatter plot; more are thinned evenly
 _MAX_OUTLIERS = 500  # outliers drawn per box; more are thinned evenly
@@ -221,3 +226,50 @@ def build_html(s: SweepSummary, figures: Sequence[Path] = ()) -> str:
         sweep_json=json.dumps(jsonable(s.meta.get("document")), indent=2),
         base_json=json.dumps(jsonable(s.meta.get("base_scenario")), indent=2),
         versions_json=json.dumps(jsonable(versions), indent=2))
+
+
+def write_summary(folder: str | Path, *, out: str | Path | None = None,
+                  metric: str | None = None, worst: int | None = None,
+                  csv: bool = True) -> dict[str, Path]:
+    """Write the summary of the sweep stored in `folder`: distributions.png,
+    sensitivity.png, summary.json, summary.html (see :mod:`.summary`) and cases.csv.
+
+    Parameters
+    ----------
+    folder : str or Path
+        The sweep's output folder (or its results.sqlite).
+    out : str or Path, optional
+        Where to write (default: `folder`).
+    metric, worst : optional
+        See :func:`summarize`.
+    csv : bool
+        Also export the cases to ``cases.csv``.
+
+    Returns
+    -------
+    dict of str to Path
+        File name -> path of every file written.
+    """
+    from .store import export_csv
+
+    src = Path(folder)
+    dest = Path(out) if out is not None else (src if src.is_dir() else src.parent)
+    dest.mkdir(parents=True, exist_ok=True)
+    s = summarize(src, metric=metric, worst=worst)
+    files: dict[str, Path] = {}
+    pngs = []
+    if s.stored:
+        for name, fig in (("distributions.png", plot_distributions(s)),
+                          ("sensitivity.png", plot_sensitivity(s))):
+            p = dest / name
+            fig.savefig(p, dpi=110)
+            files[name] = p
+            pngs.append(p)
+    files["summary.json"] = dest / "summary.json"
+    files["summary.json"].write_text(json.dumps(s.to_dict(), indent=2))
+    files["summary.html"] = dest / "summary.html"
+    files["summary.html"].write_text(build_html(s, pngs), encoding="utf-8")
+    if csv:
+        files["cases.csv"] = export_csv(src if src.is_file() else src / DB_NAME,
+                                        dest / "cases.csv")
+    return files

@@ -136,6 +136,20 @@ def _times(traj: Trajectory, rate: float) -> tuple[np.ndarray, np.ndarray]:
     return t[order], left[order]
 
 
+def _states(jt: Trajectory, rate: float) -> tuple[np.ndarray, np.ndarray]:
+    """The check's instants t (n,) and the joint trajectory's position, speed and
+    acceleration there (3, n, 3): a breakpoint's left-hand limit on its second copy."""
+    t, left = _times(jt, rate)
+    st = np.empty((3, t.size, 3))
+    for flag in (False, True):
+        sel = left == flag
+        if sel.any():
+            s = jt.sample(t[sel], side="left" if flag else "right")
+            for k in range(3):
+                st[k][sel] = s[k]
+    return t, st
+
+
 def check(robot: DeltaRobot, traj: Trajectory, *, payload: float | None = None,
           margin: float = 0.2, rate: float | None = None, thermal: bool = False
           ) -> Feasibility:
@@ -170,14 +184,12 @@ def check(robot: DeltaRobot, traj: Trajectory, *, payload: float | None = None,
         robot = robot.with_payload(float(payload))
     jt = traj.to_joint(robot)
     r = max(2000.0, 400.0 / jt.duration) if rate is None else as_positive(rate, "rate", src)
-    t, left = _times(jt, r)
-    st = np.empty((4, t.size, 3))
-    for flag in (False, True):
-        sel = left == flag
-        if sel.any():
-            s = jt.sample(t[sel], side="left" if flag else "right")
-            for k in range(3):
-                st[k][sel] = s[k]
+    from ..memo import SAMPLES
+
+    # the samples depend on the trajectory alone (the entry holds it: no other object
+    # can have its id while it is stored); the report gets its own copies
+    _, t, st = SAMPLES.get(f"feasibility {id(jt)} {r!r}", lambda: (jt, *_states(jt, r)))
+    t, st = t.copy(), st.copy()
     theta, w, alpha = st[0], st[1], st[2]
     if traj.space == "joint":  # (Cartesian ones were checked by to_joint)
         check_actuator_range(robot, theta, lambda k: f"{traj._name} leaves the actuator "
