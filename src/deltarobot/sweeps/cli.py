@@ -33,7 +33,7 @@ def _print_summary(s: Any) -> None:
     from .summary import label
 
     head, scale = label(s.metric)
-    t = Table(title=f"sweep {s.meta.get('name', '')}: {len(s.rows)} of {s.total} cases "
+    t = Table(title=f"sweep {s.meta.get('name', '')}: {s.stored} of {s.total} cases "
                     f"stored ({head}, over the cases that did not diverge)")
     for c in ("controller", "cases", "failed", "diverged", "median", "p95", "max"):
         t.add_column(c, justify="left" if c == "controller" else "right")
@@ -126,7 +126,8 @@ def sweep(
             raise typer.Exit(130) from None
     files: dict[str, Path] = {}
     if summary:
-        from .summary import summarize, write_summary
+        from .summary import summarize
+        from .summary_page import write_summary
 
         files = write_summary(folder)
     outcome = {"out_dir": str(folder), "db": str(run.db), "total": run.total, "ran": run.ran,
@@ -155,7 +156,8 @@ def sweep_summary(
     as_json: Annotated[bool, typer.Option("--json", help="Print summary.json.")] = False,
 ) -> None:
     """Summarize a sweep (also while it runs): box plots, worst cases, summary.html."""
-    from .summary import summarize, write_summary
+    from .summary import summarize
+    from .summary_page import write_summary
 
     files = write_summary(folder, metric=metric, worst=worst)
     if as_json:
