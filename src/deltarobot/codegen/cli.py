@@ -63,7 +63,7 @@ def codegen(
     """Write dependency-free C99 of a robot's model and a controller (+ Makefile).
 
     The MPC (``--controller mpc``) is the feedback-linearized one with the project's
-    LDP solver; ``--set horizon=20``, ``delay=1``, ``du_max=...``,
+    LDP solver; ``--set horizon=20``, ``delay=1``, ``du_max=...``, ``dob=true``,
     ``offset_free=false``, ``friction_feedforward=false`` are supported."""
     from ..sensors import SensorModel
     from .binding import build as run_make

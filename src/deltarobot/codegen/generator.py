@@ -198,8 +198,9 @@ def generate(robot: DeltaRobot | str, controller: Any = "computed-torque",
         or such a controller already built: its gains, options and (MPC) designed
         matrices are compiled in. The MPC's C supports the feedback-linearized model
         with the own LDP solver, any horizon and compute delay, the offset-free
-        estimator, the friction feed-forward and the torque-rate limit; not ``dob``,
-        ``state_bounds``, ``model="linearized"`` or another solver.
+        estimator, the friction feed-forward, the disturbance observer (``dob``) and
+        the torque-rate limit; not ``state_bounds``, ``model="linearized"`` or another
+        solver.
     out : path
         Folder to write (created).
     ts : float

@@ -16,16 +16,20 @@ One difference in form, not in result: the compiled Python step pads the working
 rows with zero rows to the size of a DAQP workspace; the solver ignores zero rows,
 so the C passes the working rows alone (the same iterations, the same solution).
 
-The designed matrices are constants (:mod:`.mpc_data`); the state and every work
-array live in the caller's ``dr_controller_t`` (no heap, no static mutable state).
+With ``dob = true`` the disturbance observer's estimate corrects the inner loop's
+``n`` (:mod:`.dob_c`). The designed matrices are constants (:mod:`.mpc_data`); the
+state and every work array live in the caller's ``dr_controller_t`` (no heap, no
+static mutable state).
 """
 
 from __future__ import annotations
 
+from ..control.dob import DP_ALPHA, DP_UMAX
 from ..control.mpc import MPC
 from ..control.mpc import layout as F
 from ..control.mpc.step import LDP_ITER_LIMIT, LDP_PRIMAL_TOL
 from .constants import Constant
+from .dob_c import dob_snippets
 from .laws_c import FRICTION_C, LawSpec
 from .ldp_c import ldp_c
 from .mpc_data import check_supported, mpc_arrays
@@ -76,6 +80,7 @@ typedef struct {
     int row[DR_MPC_M];            /* constraint row of each working row */
     int staged[DR_MPC_M];         /* 1 if the constraint row is a working row */
     int ns;                       /* number of working rows */
+@DOB_WORK@
     dr_ldp_work_t ldp;
 } dr_mpc_work_t;
 
@@ -95,6 +100,7 @@ typedef struct {
     int last_solves;              /* its LDP solves */
     int last_iterations;          /* its working-set changes, in total */
     int last_status;              /* its last LDP status (DR_LDP_*; 0 without a QP) */
+@DOB_STATE@
     dr_mpc_work_t work;
 } dr_controller_t;
 """
@@ -204,7 +210,7 @@ static void dr__mpc_accept(dr_controller_t *c, dr_mpc_work_t *w, double out[3])
         c->mu_prev[i] = w->mu[i];
         c->tau_prev[i] = out[i];
     }
-}
+@DOB_RECORD@}
 
 /* After an LDP solve of the working rows: mu = mu_unc + R^-1 z. Rows outside the
    working set that mu violates join it (1: solve again); otherwise the active set,
@@ -291,6 +297,7 @@ void dr_controller_init(dr_controller_t *c)
         c->active[i] = 0;
     }
     c->first_step = 1;
+@DOB_INIT@
     c->steps = c->qp_steps = c->solves = c->iterations = 0;
     c->last_qp = c->last_active = c->last_solves = c->last_iterations = c->last_status = 0;
 }
@@ -308,6 +315,7 @@ int dr_controller_start(dr_controller_t *c, const double theta[3])
         for (j = 0; j < DR_MPC_INFLIGHT; ++j) {
             c->in_flight[j][i] = g[i];
         }
+@DOB_START@
     }
     return DR_ST_OK;
 }
@@ -342,6 +350,7 @@ int dr_controller_step(dr_controller_t *c, const double theta[3], const double t
     if (st != DR_ST_OK) {
         return st;
     }
+@DOB_OBSERVE@
     /* the estimator: steady-state Kalman filter (filter form) */
     for (i = 0; i < 3; ++i) {
         y[i] = theta[i];
@@ -538,7 +547,7 @@ _PREDICT_DELAY = r"""    {
             ya[i] = w->x0[i] + DR_MPC_HALF_TS * w->x0[3 + i];
             ya[3 + i] = w->x0[3 + i] + DR_MPC_HALF_TS * qdd_ref[3 * DR_MPC_DELAY + i];
         }
-        (void)dr__mpc_terms(ya, ya + 3, qd_act, w->T, w->nT);
+@DOB_AHEAD@
     }"""
 
 _SOLVE_SPD3 = r"""
@@ -636,9 +645,17 @@ def mpc_spec(ctrl: MPC) -> LawSpec:
             .replace("@MODEL_STEP@\n", "" if D > 0 else _MODEL_STEP)
             .replace("@SOLVE_SPD3@\n", _SOLVE_SPD3 if D > 0 else "")
             .replace("@ACCEPT_DELAY@", _ACCEPT_DELAY if D > 0 else _ACCEPT_NO_DELAY))
+    for key, text in dob_snippets(ctrl.dob).items():
+        code = code.replace(key, text)
+        struct = struct.replace(key, text)
     if friction:
         code = FRICTION_C + code
+    dp = ctrl._bufs.view(F.DOB_PARAMS)
     consts = [
+        Constant("DR_MPC_DOB_ALPHA", float(dp[DP_ALPHA]), "1", "disturbance observer: "
+                 f"1 - exp(-wd ts), wd = dob_bandwidth = {ctrl.dob_bandwidth} rad/s"),
+        Constant("DR_MPC_DOB_UMAX", float(dp[DP_UMAX]), "N m", "disturbance observer: the "
+                 "drive's limit on the applied torque"),
         Constant("DR_MPC_UMAX", float(ctrl.u_max), "N m", "drive torque limit ([limits] "
                  "torque_max), the torque box"),
         Constant("DR_MPC_INV_TS", 1.0 / ctrl.ts, "1/s", "1 / sample period"),
@@ -656,6 +673,7 @@ def mpc_spec(ctrl: MPC) -> LawSpec:
 
 def _describe(ctrl: MPC) -> str:
     parts = [f"horizon {ctrl.horizon}", f"delay {ctrl.delay}",
+             *(["disturbance observer"] if ctrl.dob else []),
              "offset-free" if ctrl.offset_free else "no disturbance estimate",
              "friction feed-forward" if ctrl.friction_feedforward else "no friction term",
              "torque box" + (" and rate limit" if ctrl.du_max is not None else "")]

@@ -25,15 +25,13 @@ from .constants import c_double
 __all__ = ["check_options", "check_supported", "mpc_arrays"]
 
 
-def _unsupported(solver: Any, model: Any, dob: Any, state_bounds: Any) -> list[str]:
+def _unsupported(solver: Any, model: Any, state_bounds: Any) -> list[str]:
     bad: list[str] = []
     if solver != "ldp":
         bad.append(f"solver = {solver!r} (valid: 'ldp', the project's solver the C "
                    "transcribes)")
     if model != "feedback-linearized":
         bad.append(f"model = {model!r} (valid: 'feedback-linearized')")
-    if dob is True:
-        bad.append("dob = true (valid: false; the disturbance observer is not generated)")
     if state_bounds is not None:
         bad.append("state_bounds (valid: none; the generated MPC has torque and torque-"
                    "rate rows only)")
@@ -44,8 +42,7 @@ def check_options(options: dict[str, Any]) -> None:
     """Raise ConfigError for an MPC option (as given to the constructor) the generated
     C does not implement, before the MPC is designed (:func:`check_supported`)."""
     bad = _unsupported(options.get("solver", "ldp"),
-                       options.get("model", "feedback-linearized"), options.get("dob", False),
-                       options.get("state_bounds"))
+                       options.get("model", "feedback-linearized"), options.get("state_bounds"))
     if bad:
         raise ConfigError("mpc: the generated C does not support " + "; ".join(bad))
 
@@ -54,10 +51,11 @@ def check_supported(ctrl: MPC) -> None:
     """Raise ConfigError for an option of `ctrl` the generated C does not implement.
 
     Supported: the feedback-linearized model, any horizon and compute delay, with or
-    without the offset-free estimator and the friction feed-forward, the torque box
-    and the torque-rate limit (``du_max``), the own LDP solver.
+    without the offset-free estimator, the friction feed-forward and the disturbance
+    observer (``dob``), the torque box and the torque-rate limit (``du_max``), the own
+    LDP solver.
     """
-    bad = _unsupported(ctrl.solver, ctrl.model, ctrl.dob, ctrl.state_bounds)
+    bad = _unsupported(ctrl.solver, ctrl.model, ctrl.state_bounds)
     if bad:
         raise ConfigError("mpc: the generated C does not support " + "; ".join(bad))
     kind = ctrl._bufs.view(F.ROW_KIND)
