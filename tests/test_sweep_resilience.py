@@ -85,9 +85,8 @@ def _kill_sweep_at_case(spec, case):
     """A worker that, given case KILL_AT, waits until two rows are committed and then
     kills the sweep's whole process group (the parent and both workers) with SIGKILL:
     a kill mid-run however fast the machine (the other cases run as usual)."""
-    if case.case_id == KILL_AT:
-        deadline = time.monotonic() + 240
-        while _count(Path(os.environ[KILL_DB])) < 2 and time.monotonic() < deadline:
+    if case.case_id == KILL_AT:  # (the test bounds the wait: its own timeout)
+        while _count(Path(os.environ[KILL_DB])) < 2:
             time.sleep(0.02)
         os.killpg(os.getpgid(0), signal.SIGKILL)
     return execute_case(spec, case)
@@ -117,10 +116,16 @@ high = 2.0
     env[KILL_DB] = str(db)
     code = ("import sys; from tests.test_sweep_resilience import _run_killed_sweep; "
             "_run_killed_sweep(sys.argv[1], sys.argv[2])")
-    proc = subprocess.run([sys.executable, "-c", code, str(f), str(out)], env=env,
-                          start_new_session=True, stdout=subprocess.DEVNULL,
-                          stderr=subprocess.PIPE, text=True, timeout=600)
-    assert proc.returncode == -signal.SIGKILL, proc.stderr  # killed, not finished
+    proc = subprocess.Popen([sys.executable, "-c", code, str(f), str(out)], env=env,
+                            start_new_session=True, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        _, stderr = proc.communicate(timeout=900)  # cold compiles on a slow machine
+    finally:
+        if proc.poll() is None:  # not killed in time: end the sweep, then fail below
+            os.killpg(proc.pid, signal.SIGKILL)
+            _, stderr = proc.communicate()
+    assert proc.returncode == -signal.SIGKILL, stderr  # killed, not finished
     before = {r["case_id"]: r["finished_at"] for r in read_cases(db)}
     assert 2 <= len(before) < 12 and KILL_AT not in before, sorted(before)
     run = run_sweep(load_sweep(f), out, jobs=2, resume=True)
