@@ -287,7 +287,15 @@ def parameter_vector(index, reals, ints, qref, qdref):
         X[0, i] = qref[0, i] - thop[i]
         X[0, 3 + i] = qdref[0, i]
     for k in range(N):
-        linear_step(A, B, X[k], uref[k], X[k + 1])
+        # linear_step written out: the 2-D indexing vectorizes, the row views of a call
+        # cost about 0.4 us per step (measured, N = 20)
+        for r in range(NX):
+            acc = 0.0
+            for c in range(NX):
+                acc += A[r, c] * X[k, c]
+            for c in range(NU):
+                acc += B[r, c] * uref[k, c]
+            X[k + 1, r] = acc
         o = NX + NX * k
         for i in range(3):
             p[o + i] = X[k + 1, i] - (qref[k + 1, i] - thop[i])
