@@ -427,7 +427,9 @@ def _classical_loop(law, plant, sensor, refs, w, delay, ts, n, div_rad, logs):
 @njit(cache=True, error_model="numpy")
 def _law_loop(law, plant, sensor, refs, w, delay, ts, n, div_rad, logs):
     """:func:`_classical_loop` with any law of
-    :func:`~deltarobot.control.laws.law_kernel` (the adaptive and learning ones)."""
+    :func:`~deltarobot.control.laws.law_kernel` (the adaptive and learning ones): the
+    same body on purpose, as the classical laws' loop must not reference law_kernel
+    (it would compile the adaptive and learning laws for every run)."""
     kind, rprm, cp, cs = law
     q_ref, qd_ref, qdd_ref = refs
     l_tm, l_tdm = logs[2], logs[3]
