@@ -16,6 +16,9 @@ to 0.8 x its peak torque (the box active in about half of the steps, for long
 stretches). The loop has one sample of compute delay, as dr.simulate, and the MPC its
 default delay = 1 model. "active" counts the steps whose unconstrained optimum
 violated a bound somewhere in the horizon (a QP was solved).
+``python benchmarks/bench_mpc.py --case-cost``: the median MPC sweep case over a
+computed-torque one (issue 14, budget <= 2).
+
 Exactness: the same sequence through the OSQP variant (sparse formulation, polished),
 max relative difference of the commands over the QP steps. Each case runs with DAQP
 (called from Python) and with the own LDP solver (``solver="ldp"``: the whole step,
@@ -196,7 +199,41 @@ def run(quick: bool = False) -> list[dict]:
     return rows
 
 
+def case_cost(samples: int = 40) -> dict:
+    """Issue 14's MPC case cost: the median wall and CPU time of an MPC sweep case over
+    a computed-torque one on the robustness example (reduced model, 0.6 s a case;
+    :func:`~deltarobot.sweeps.execute_case` in this process, the samples in order),
+    budget <= 2."""
+    from pathlib import Path
+
+    from deltarobot.sweeps import execute_case, load_sweep
+
+    example = Path(__file__).resolve().parents[1] / "examples" / "sweep_robustness.toml"
+    spec = load_sweep(example, cases=samples)
+    names = ("computed-torque", "mpc")
+    cases = [c for c in spec.iter_cases() if c.controller in names]
+    for c in cases[:6]:  # warm-up: kernels loaded, first calls
+        execute_case(spec, c)
+    wall: dict[str, list[float]] = {k: [] for k in names}
+    cpu: dict[str, list[float]] = {k: [] for k in names}
+    for c in cases:
+        c0, w0 = time.process_time(), time.perf_counter()
+        assert execute_case(spec, c)["status"] == "done"
+        cpu[c.controller].append(time.process_time() - c0)
+        wall[c.controller].append(time.perf_counter() - w0)
+    w = {k: float(np.median(v)) for k, v in wall.items()}
+    p = {k: float(np.median(v)) for k, v in cpu.items()}
+    return {"ct_ms": w["computed-torque"] * 1e3, "mpc_ms": w["mpc"] * 1e3,
+            "wall_ratio": w["mpc"] / w["computed-torque"],
+            "cpu_ratio": p["mpc"] / p["computed-torque"], "budget": "<= 2"}
+
+
 if __name__ == "__main__":
+    import sys
+
+    if "--case-cost" in sys.argv:
+        print(case_cost())
+        sys.exit(0)
     for r in run(quick=False):
         print(f"{r['name']:<90} {r['value']:>10.4g} {r['unit']:<4} {r.get('budget') or ''}"
               f"  {r.get('note', '')}")
