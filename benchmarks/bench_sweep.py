@@ -18,13 +18,17 @@ Issue 14's figures:
   worker meets them: scenario, checks, controller, ``simulate``, metrics) over the
   median time of the case's own ``dr.simulate`` call (the same robot, controller,
   reference and settings, built beforehand), on the example as it is (0.6 s per case);
-  budget <= 2. Wall and CPU (``time.process_time``) ratios, the CPU one being the less
-  sensitive to a shared machine;
+  budget <= 2. Wall and CPU (``time.process_time``) ratios, one figure each, the CPU one
+  being the less sensitive to a shared machine (``--overhead``);
 - the summary of a synthetic 10,000-row store (``summarize`` and ``write_summary``: the
-  PNGs, summary.html and cases.csv);
+  PNGs, summary.html and cases.csv; ``--summary N``), or of a store of one's own
+  (``--summary-of DIR``: the same file timed before and after a change);
 - ``python benchmarks/bench_sweep.py --scale [--cases N] [--dask]``: the 10,000-case
   sweep (``--cases 2000``) on 2 local processes (and on a Dask LocalCluster), its wall
   time and the peak RSS of the parent and of the largest worker.
+
+Run as a script, it prints the figures of the modes asked for and writes them to
+``--out`` (default ``benchmarks/results/bench_sweep.json``).
 """
 
 from __future__ import annotations
