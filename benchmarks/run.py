@@ -5,10 +5,12 @@
 The benchmarks in ``SLOW`` (the robustness sweep on both plants, minutes) run only when
 ``--only`` names them.
 
-Each ``benchmarks/bench_*.py`` module has ``run(quick: bool) -> list[dict]``; a dict is
-one figure: ``name``, ``value``, ``unit``, and optionally ``budget`` (str, e.g.
-">= 10" or "<= 2", in the same unit, from docs/architecture.md) and ``note``. Timing rules
-(docs/architecture.md): JIT warm-up excluded, best of 5, one thread.
+A benchmark that raises is reported as FAILED in the table (its traceback on stderr) and
+the others still run; the exit status is then 1. Each ``benchmarks/bench_*.py`` module
+has ``run(quick: bool) -> list[dict]``; a dict is one figure: ``name``, ``value``,
+``unit``, and optionally ``budget`` (str, e.g. ">= 10" or "<= 2", in the same unit, from
+docs/architecture.md) and ``note``. Timing rules (docs/architecture.md): JIT warm-up
+excluded, best of 5, one thread.
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ import json  # noqa: E402
 import platform  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
+import traceback  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
@@ -77,12 +80,21 @@ def main(argv: list[str] | None = None) -> int:
     else:
         names = [n for n in names if n not in SLOW]
     rows: list[dict] = []
+    failed: list[str] = []
     for name in names:
-        mod = importlib.import_module(f"bench_{name}")
         t0 = time.perf_counter()
-        for r in mod.run(quick=args.quick):
+        try:
+            mod = importlib.import_module(f"bench_{name}")
+            got = list(mod.run(quick=args.quick))
+        except Exception as exc:  # noqa: BLE001 - one broken benchmark must not hide the rest
+            failed.append(name)
+            got = [{"name": f"bench_{name}: FAILED", "value": float("nan"), "unit": "",
+                    "note": f"{type(exc).__name__}: {exc}"}]
+            traceback.print_exc()
+        for r in got:
             r.setdefault("group", name)
-            r["ok"] = meets(r["value"], r.get("budget"))
+            r["ok"] = False if r["name"].endswith("FAILED") else meets(r["value"],
+                                                                       r.get("budget"))
             rows.append(r)
         print(f"[{name}: {time.perf_counter() - t0:.1f} s]", file=sys.stderr)
     w = max([len(r["name"]) for r in rows] + [10])
@@ -96,7 +108,11 @@ def main(argv: list[str] | None = None) -> int:
     out.write_text(json.dumps({"machine": machine(), "time": time.strftime("%Y-%m-%dT%H:%M:%S"),
                                "quick": args.quick, "figures": rows}, indent=2))
     print(f"wrote {out}")
-    return 0
+    missed = [r["name"] for r in rows if r["ok"] is False and r["name"] not in
+              {f"bench_{n}: FAILED" for n in failed}]
+    print(f"{sum(r['ok'] is True for r in rows)} figures within budget, {len(missed)} not"
+          + (f"; benchmarks that failed: {', '.join(failed)}" if failed else ""))
+    return 1 if failed else 0
 
 
 if __name__ == "__main__":
