@@ -48,7 +48,7 @@ N = 20
 def _recorded(robot: dr.DeltaRobot, plant_robot: dr.DeltaRobot, n: int, cycle: float
               ) -> list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
     """(G, lo, hi, sense) of every DAQP solve of a closed-loop run."""
-    ctrl = MPC(robot, TS, horizon=N)
+    ctrl = MPC(robot, TS, horizon=N, solver="daqp")  # records through its DAQP pool
     q, qd, qdd = _reference(robot, n, N, cycle)
     out: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
     for solver in ctrl._pool.values():  # noqa: SLF001 - record the solver's inputs
@@ -135,6 +135,8 @@ def _c_loop_time(Gs: np.ndarray, los: np.ndarray, his: np.ndarray, senses: np.nd
 
 def _case(label: str, probs: list) -> list[dict]:
     count = len(probs)
+    if not count:
+        raise RuntimeError(f"{label}: the run staged no QP to time")
     n = probs[0][0].shape[1]
     mmax = max(p[0].shape[0] for p in probs)
     Gs = np.zeros((count, mmax, n))
@@ -207,7 +209,8 @@ def _case(label: str, probs: list) -> list[dict]:
 
 
 def run(quick: bool = False) -> list[dict]:
-    model, plant_robot, tight, n = robots(quick)
+    # the whole run even when quick: its QPs come late in the cycle
+    model, plant_robot, tight, n = robots(quick=False)
     rows = _case(f"0.32 s cycle, {model.torque_max:.0f} N m limit",
                  _recorded(model, plant_robot, n, 0.32))
     if not quick:

@@ -82,47 +82,64 @@ COMPILED_LAWS = ("pid", "pd-gravity", "computed-torque", "lyapunov-pd")
 
 
 def case_overhead(samples: int) -> list[dict]:
-    """Median case time over its own ``dr.simulate`` time, per compiled-law controller."""
+    """Median case time over its own ``dr.simulate`` time, per compiled-law controller.
+
+    A case's time includes its share of its sample's set-up (the validated scenario,
+    robots, reference and feasibility check its sample's cases share: the sweep's own
+    accounting, :func:`deltarobot.sweeps.runner.sample_setup`); the figures marked
+    "set-up on the first case" charge it all to each sample's first case (pid) instead.
+    """
     import deltarobot as dr
     from deltarobot.sweeps import execute_case
+    from deltarobot.sweeps.runner import sample_setup
 
     spec = load_sweep(EXAMPLE, cases=samples)
-    cases = [c for c in spec.iter_cases() if c.controller in COMPILED_LAWS]
-    for c in cases[:2 * len(COMPILED_LAWS)]:  # warm-up: kernels loaded, first calls
+    all_cases = list(spec.iter_cases())
+    for c in all_cases[:2 * spec.n_grid]:  # warm-up: kernels loaded, first calls
         execute_case(spec, c)
-    wall: dict[str, list[float]] = {k: [] for k in COMPILED_LAWS}
-    cpu: dict[str, list[float]] = {k: [] for k in COMPILED_LAWS}
-    sim_wall: dict[str, list[float]] = {k: [] for k in COMPILED_LAWS}
-    sim_cpu: dict[str, list[float]] = {k: [] for k in COMPILED_LAWS}
-    for c in cases:
+    spec = load_sweep(EXAMPLE, cases=samples + 2)  # samples the warm-up did not see
+    all_cases = [c for c in spec.iter_cases() if c.sample >= 2]
+    keys = ("wall", "cpu", "sim_wall", "sim_cpu", "first_wall", "first_cpu")
+    t: dict[str, dict[str, list[float]]] = {k: {c: [] for c in COMPILED_LAWS} for k in keys}
+    for sample in sorted({c.sample for c in all_cases}):
+        group = [c for c in all_cases if c.sample == sample]
         c0, w0 = time.process_time(), time.perf_counter()
-        out = execute_case(spec, c)
-        cpu[c.controller].append(time.process_time() - c0)
-        wall[c.controller].append(time.perf_counter() - w0)
-        assert out["status"] == "done", out
-        sc = spec.scenario(c)
-        run = sc.prepared
-        ctrl = sc.controller(c.controller, run.model_robot)
-        s, ctl = sc.settings, sc.settings["control"]
-        c0, w0 = time.process_time(), time.perf_counter()
-        dr.simulate(run.plant_robot, ctrl, run.trajectory, plant=s["plant"]["kind"],
-                    hold=s["trajectory"]["hold"], sensors=run.sensors,
-                    compute_delay=ctl["compute_delay"], seed=int(s["seed"]))
-        sim_cpu[c.controller].append(time.process_time() - c0)
-        sim_wall[c.controller].append(time.perf_counter() - w0)
+        sample_setup(spec, group)
+        setup_cpu, setup_wall = time.process_time() - c0, time.perf_counter() - w0
+        for i, c in enumerate(group):
+            if c.controller not in COMPILED_LAWS:
+                continue
+            c0, w0 = time.process_time(), time.perf_counter()
+            out = execute_case(spec, c)
+            cpu, wall = time.process_time() - c0, time.perf_counter() - w0
+            assert out["status"] == "done", out
+            k = c.controller
+            t["cpu"][k].append(cpu + setup_cpu / len(group))
+            t["wall"][k].append(wall + setup_wall / len(group))
+            t["first_cpu"][k].append(cpu + (setup_cpu if i == 0 else 0.0))
+            t["first_wall"][k].append(wall + (setup_wall if i == 0 else 0.0))
+            sc = spec.scenario(c)
+            run = sc.prepared
+            ctrl = sc.controller(c.controller, run.model_robot)
+            s, ctl = sc.settings, sc.settings["control"]
+            c0, w0 = time.process_time(), time.perf_counter()
+            dr.simulate(run.plant_robot, ctrl, run.trajectory, plant=s["plant"]["kind"],
+                        hold=s["trajectory"]["hold"], sensors=run.sensors,
+                        compute_delay=ctl["compute_delay"], seed=int(s["seed"]))
+            t["sim_cpu"][k].append(time.process_time() - c0)
+            t["sim_wall"][k].append(time.perf_counter() - w0)
     rows = []
     load = os.getloadavg()[0]
+    med = {k: {c: float(np.median(v)) for c, v in d.items()} for k, d in t.items()}
     for k in COMPILED_LAWS:
-        w, sw = float(np.median(wall[k])), float(np.median(sim_wall[k]))
-        cp, sc_ = float(np.median(cpu[k])), float(np.median(sim_cpu[k]))
-        rows.append({"name": f"sweep case / its dr.simulate, {k} (median, wall)",
-                     "value": w / sw, "unit": "x", "budget": "<= 2",
-                     "note": f"case {w * 1e3:.2f} ms, simulate {sw * 1e3:.2f} ms; "
-                             f"{len(wall[k])} cases, load {load:.1f}"})
-        rows.append({"name": f"sweep case / its dr.simulate, {k} (median, CPU)",
-                     "value": cp / sc_, "unit": "x", "budget": "<= 2",
-                     "note": f"case {cp * 1e3:.2f} ms, simulate {sc_ * 1e3:.2f} ms of CPU "
-                             "(time.process_time: the less sensitive to a shared machine)"})
+        for clock, unit in (("wall", "wall"), ("cpu", "CPU")):
+            sim = med[f"sim_{clock}"][k]
+            for key, how in ((clock, ""), (f"first_{clock}", ", set-up on the first case")):
+                case = med[key][k]
+                rows.append({"name": f"sweep case / its dr.simulate, {k} (median, {unit}{how})",
+                             "value": case / sim, "unit": "x", "budget": "<= 2" if not how
+                             else None, "note": f"case {case * 1e3:.2f} ms, simulate "
+                             f"{sim * 1e3:.2f} ms; {len(t[clock][k])} cases, load {load:.1f}"})
     return rows
 
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import re
 import sqlite3
+import time
 
 import numpy as np
 import pytest
@@ -243,3 +244,23 @@ def test_cli_export(serial, tmp_path, capsys):
     assert main(["sweep-export", str(out), "-o", str(tmp_path / "c.parquet")]) == 0
     assert main(["sweep-export", str(out), "-o", str(tmp_path / "c.xlsx")]) == 2
     assert "valid: a file name ending in .csv or .parquet" in capsys.readouterr().err
+
+
+def test_sample_setup_prepares_each_sample_once_and_shares_its_time(spec):
+    from deltarobot import memo
+    from deltarobot.sweeps.runner import execute_case, sample_setup
+
+    cases = [c for c in spec.iter_cases() if c.sample in (0, 1)]
+    for m in memo.MEMOS:
+        m.clear()
+    t0 = time.perf_counter()
+    share = sample_setup(spec, cases)
+    elapsed = time.perf_counter() - t0
+    assert sorted(share) == [0, 1] and all(v > 0 for v in share.values())
+    # each sample's time divided among its cases: the shares add up to the time spent
+    assert sum(share[c.sample] for c in cases) == pytest.approx(elapsed, rel=0.05)
+    misses = memo.PREPARED.misses
+    assert misses == 2  # one preparation a sample (reference: the memo's own count)
+    for c in cases:
+        assert execute_case(spec, c)["status"] == "done"
+    assert memo.PREPARED.misses == misses  # the cases found their sample's run prepared

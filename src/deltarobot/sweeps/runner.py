@@ -137,10 +137,39 @@ def execute_case(spec: SweepSpec, case: Case) -> dict[str, Any]:
 WorkFn = Callable[[SweepSpec, Case], dict[str, Any]]
 
 
+def sample_setup(spec: SweepSpec, cases: list[Case]) -> dict[int, float]:
+    """Prepare, once, what the cases of each Monte-Carlo sample in `cases` share (the
+    validated scenario, robots, reference and feasibility check, kept in the process's
+    memos) and return each sample's time (s) divided among its cases.
+
+    A sample whose preparation fails is left to its cases (each records the error)."""
+    groups: dict[int, list[Case]] = {}
+    for c in cases:
+        groups.setdefault(c.sample, []).append(c)
+    share: dict[int, float] = {}
+    for sample, group in groups.items():
+        t0 = time.perf_counter()
+        try:
+            spec.scenario(group[0]).prepared  # noqa: B018 - builds and memoizes the run
+        except Exception:  # noqa: BLE001 - the sample's cases record it
+            pass
+        share[sample] = (time.perf_counter() - t0) / len(group)
+    return share
+
+
 def _work_batch(spec: SweepSpec, cases: list[Case], work: WorkFn | None) -> list[dict[str, Any]]:
-    """What a worker runs: the cases of one task, in order."""
-    fn = work or execute_case
-    return [fn(spec, c) for c in cases]
+    """What a worker runs: the cases of one task, in order. With the default work, each
+    case's ``wall_time`` includes its share of its sample's set-up
+    (:func:`sample_setup`), which all of the sample's cases use."""
+    if work is not None:
+        return [work(spec, c) for c in cases]
+    share = sample_setup(spec, cases)
+    out = []
+    for c in cases:
+        r = execute_case(spec, c)
+        r["wall_time"] += share[c.sample]
+        out.append(r)
+    return out
 
 
 def run_case(spec: SweepSpec | str | Path, case_id: int, *,

@@ -17,7 +17,8 @@ case finishes:
 ``<metric key>``   one column per :data:`deltarobot.metrics.KEYS` entry (SI units;
                    ``diverged`` 0/1; NaN and None as NULL)
 ``error``          ``"Type: message"`` if it failed; ``traceback``: where
-``wall_time``      s, the case's wall time in its worker; ``worker``: host:pid
+``wall_time``      s, the case's wall time in its worker, with its share of the set-up
+                   its sample's cases share; ``worker``: host:pid
 ``attempts``       runs so far (a failed case is retried on resume)
 ``finished_at``    ISO 8601 UTC
 ``<other key>``    a metric a run reports beyond those keys (e.g. a per-cycle one)
