@@ -217,9 +217,10 @@ class ResultStore:
         for k in (*KEYS, *self.extra):
             row[k] = _sql_value(metrics.get(k))
         self._pending.append([row.get(c) for c in (*self.columns, *self.extra)])
-        if (len(self._pending) >= self.commit_rows
-                or time.monotonic() - self._last_commit >= self.commit_seconds):
+        if len(self._pending) >= self.commit_rows:
             self.flush()
+        else:
+            self.flush_due()
 
     def flush(self) -> None:
         """Commit the rows pending (one transaction)."""
