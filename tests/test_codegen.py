@@ -374,7 +374,12 @@ def test_closed_loop_comparison_sees_a_different_controller(tmp_path):
 
 def test_readme_interrupt_example_compiles(built, tmp_path):
     lib = built("lab", "ct-pid")
-    code = lib.code
+    compile_readme_example(lib.code, tmp_path)
+
+
+def compile_readme_example(code, tmp_path) -> None:
+    """Compile (with FLAGS) the C example of the generated folder's README, with stubs
+    for the drive's functions it calls; fail with gcc's message."""
     readme = code.readme.read_text()
     example = readme.split("```c\n", 1)[1].split("```", 1)[0]
     stubs = ("#include <stdint.h>\n"

@@ -17,7 +17,6 @@ Skips only when gcc or make is missing, and fails then under ``CI=true``.
 from __future__ import annotations
 
 import os
-import shutil
 import subprocess
 import sys
 from typing import Any
@@ -37,8 +36,8 @@ from deltarobot.sensors import SensorModel
 from deltarobot.simulate import simulate
 from deltarobot.trajectory.pick_place import pick_and_place
 
-FLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror"]
-ALLOWED_LIBM = {"sqrt", "atan2", "acos", "sin", "cos", "tanh"}
+from .test_codegen import ALLOWED_LIBM, FLAGS, _toolchain, compile_readme_example
+
 #: what gcc may emit for loops that clear or copy arrays: GCC requires every
 #: environment, freestanding ones included, to provide these (GCC manual, "C Language")
 COMPILER_SUPPORT = {"memset", "memcpy"}
@@ -47,19 +46,19 @@ COMPILER_SUPPORT = {"memset", "memcpy"}
 TORQUE_MAX = 450.0
 
 
-def _toolchain() -> None:
-    missing = [t for t in ("gcc", "make", "nm") if shutil.which(t) is None]
-    if missing:
-        if os.environ.get("CI", "").lower() == "true":
-            pytest.fail(f"{', '.join(missing)} missing: CI must compile the generated C")
-        pytest.skip(f"{', '.join(missing)} not installed")
-
-
 def _robots() -> tuple[dr.DeltaRobot, dr.DeltaRobot]:
     """(plant, model): 1 kg real payload and exact rods; the model believes 0.9 kg."""
     base = dr.load_robot("rl5-1450").replace(limits={"torque_max": TORQUE_MAX})
     plant = base.with_payload(1.0).replace(masses={"rod_model": "exact"})
     return plant, base.with_payload(0.9)
+
+
+def _python_and_c_mpc(model: dr.DeltaRobot, opts: dict[str, Any], folder: Any
+                      ) -> tuple[Controller, CController]:
+    """The Python MPC of `model` with `opts`, and its generated C built in `folder`."""
+    code = generate(model, control.make("mpc", model, 1e-3, **opts), folder)
+    build(code)
+    return control.make("mpc", model, 1e-3, **opts), CController(CLibrary(code))
 
 
 @pytest.fixture(scope="module")
@@ -154,10 +153,7 @@ def test_mpc_closed_loop_pick_cycle_same_torques(default_mpc):
 def test_mpc_options_closed_loop(tmp_path, opts):
     _toolchain()
     plant, model = _robots()
-    py = control.make("mpc", model, 1e-3, **opts)
-    code = generate(model, control.make("mpc", model, 1e-3, **opts), tmp_path)
-    build(code)
-    c_ctrl = CController(CLibrary(code))
+    py, c_ctrl = _python_and_c_mpc(model, opts, tmp_path)
     traj = pick_and_place(model, cycle_time=0.4)
     a = simulate(plant, py, traj, plant="model", seed=1, hold=0.05)
     b = simulate(plant, c_ctrl, traj, plant="model", seed=1, hold=0.05)
@@ -230,10 +226,7 @@ def test_scenario_dob_mpc_closed_loop(tmp_path):
     opts = load_scenario("default").settings["control"]["options"]["mpc (dob)"]
     assert opts["dob"] is True
     plant, model = _robots()
-    py = control.make("mpc", model, 1e-3, **opts)
-    code = generate(model, control.make("mpc", model, 1e-3, **opts), tmp_path)
-    build(code)
-    c_ctrl = CController(CLibrary(code))
+    py, c_ctrl = _python_and_c_mpc(model, opts, tmp_path)
     traj = pick_and_place(model, cycle_time=0.4)
     sens = SensorModel(noise=1e-6)
     a = simulate(plant, py, traj, plant="model", sensors=sens, seed=3, hold=0.05)
@@ -260,20 +253,9 @@ def test_cli_writes_the_mpc_folder(tmp_path):
 
 def test_readme_interrupt_example_compiles_for_the_mpc(default_mpc, tmp_path):
     lib, _ = default_mpc
-    code = lib.code
-    readme = code.readme.read_text()
+    readme = lib.code.readme.read_text()
     assert "dr_controller_start" in readme and "DR_MPC_ITER_LIMIT` = 2000" in readme
-    example = readme.split("```c\n", 1)[1].split("```", 1)[0]
-    stubs = ("#include <stdint.h>\n"
-             "static void read_encoders(int64_t c[3]) { c[0] = c[1] = c[2] = 0; }\n"
-             "static void fault_stop(void) {}\n"
-             "static void write_torque_commands(const double t[3]) { (void)t; }\n"
-             "static void advance_reference(void) {}\n")
-    src = tmp_path / "isr.c"
-    src.write_text(stubs + example)
-    proc = subprocess.run(["gcc", *FLAGS, "-I", str(code.folder), "-c", str(src), "-o",
-                           str(tmp_path / "isr.o")], capture_output=True, text=True)
-    assert proc.returncode == 0, proc.stderr
+    compile_readme_example(lib.code, tmp_path)
 
 
 def test_cli_build_times_the_mpc_into_the_readme(tmp_path):

@@ -11,6 +11,7 @@ processes of the same sweep.
 from __future__ import annotations
 
 import json
+import math
 import os
 import signal
 import sqlite3
@@ -81,13 +82,20 @@ KILL_AT = 8  #: the case at which _kill_sweep_at_case kills the sweep
 KILL_DB = "DELTAROBOT_TEST_KILL_DB"  #: env: the results file the killing worker watches
 
 
+def _wait_for_rows(n: int, seconds: float) -> None:
+    """Wait until the results file named by KILL_DB holds `n` committed rows, or
+    `seconds` have passed."""
+    deadline = time.monotonic() + seconds
+    while _count(Path(os.environ[KILL_DB])) < n and time.monotonic() < deadline:
+        time.sleep(0.02)
+
+
 def _kill_sweep_at_case(spec, case):
     """A worker that, given case KILL_AT, waits until two rows are committed and then
     kills the sweep's whole process group (the parent and both workers) with SIGKILL:
     a kill mid-run however fast the machine (the other cases run as usual)."""
     if case.case_id == KILL_AT:  # (the test bounds the wait: its own timeout)
-        while _count(Path(os.environ[KILL_DB])) < 2:
-            time.sleep(0.02)
+        _wait_for_rows(2, math.inf)
         os.killpg(os.getpgid(0), signal.SIGKILL)
     return execute_case(spec, case)
 
@@ -152,10 +160,7 @@ def _last_case_waits_for_the_others(spec, case):
     """A worker whose last case waits (up to 60 s) until the rows of the cases before it
     are committed, and reports in its `worker` column how many it saw."""
     if case.case_id == spec.n_cases - 1:
-        deadline = time.monotonic() + 60
-        while (_count(Path(os.environ[KILL_DB])) < spec.n_cases - 1
-               and time.monotonic() < deadline):
-            time.sleep(0.02)
+        _wait_for_rows(spec.n_cases - 1, 60.0)
     out = execute_case(spec, case)
     out["worker"] = str(_count(Path(os.environ[KILL_DB])))
     return out
