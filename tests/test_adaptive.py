@@ -16,6 +16,7 @@ import deltarobot as dr
 from deltarobot import actuators, control, dynamics
 from deltarobot.errors import InputError
 from deltarobot.regressor import base_parameters, passivity_regressor, regressor
+from deltarobot.scenario import load_scenario
 from deltarobot.sensors import SensorModel
 from deltarobot.simulate import simulate
 from deltarobot.trajectory.pick_place import pick_and_place
@@ -206,3 +207,44 @@ def test_registered_by_name():
     assert "adaptive" in control.controller_names()
     assert {"adapt", "payload_max", "adaptation_rate"} <= set(control.option_names("adaptive"))
     assert isinstance(control.make("adaptive", robot, 2e-3), control.Adaptive)
+
+
+def test_gains_are_scaled_by_the_columns_along_the_reference():
+    # reference: the regressor's columns along the pick cycle, its joint speeds and
+    # accelerations by central finite differences of the inverse kinematics of the
+    # sampled Cartesian path (not the trajectory's analytic derivatives)
+    model = _robot("exact")
+    pick = pick_and_place(model, cycle_time=0.4, cycles=2)
+    ts = 1e-3
+    ctrl = control.make("adaptive", model, ts, reference=pick)
+    t = np.arange(0.0, pick.duration + ts / 2, ts)
+    h = 1e-5
+    q = [dr.kinematics.inverse(model, pick.sample(np.clip(t + d, 0, pick.duration))[0])
+         for d in (-h, 0.0, h)]
+    qd, qdd = (q[2] - q[0]) / (2 * h), (q[2] - 2 * q[1] + q[0]) / h**2
+    y = regressor(model, q[1], qd, qdd)
+    ref = np.sqrt(np.mean(np.sum(y * y, axis=-2), axis=0))
+    np.testing.assert_allclose(ctrl.column_sizes(), ref, rtol=2e-3)
+    names = ctrl.parameter_names
+    # the payload column along the motion is far above its size at rest (g |J_z|)
+    rest = control.make("adaptive", model, ts).column_sizes()
+    assert ctrl.column_sizes()[names.index("mp")] > 10 * rest[names.index("mp")]
+    scale = ctrl.adaptation_rate * np.mean(ctrl.kd)
+    assert ctrl.adaptation_rate == pytest.approx(ctrl.wn / 2)
+    for n in ("mp", "Fv1", "Fc3"):
+        j = names.index(n)
+        assert ctrl.gamma[j] == pytest.approx(scale / ref[j] ** 2, rel=5e-3)
+
+
+def test_scaled_along_the_reference_it_learns_the_payload_within_cycles():
+    # the payload scenario on the reduced model: 2.5 kg carried, 0.9 kg assumed, the
+    # plant's friction 1.25x the model's (reference: the plant's payload; the first
+    # cycle's error, and computed torque's, on the same run)
+    sc = load_scenario("payload").with_values({"plant.kind": "model",
+                                                  "trajectory.cycles": 4})
+    ad = sc.controller("adaptive")
+    assert ad.gains()["gains_scaled_along_reference"]
+    cycles = np.array(sc.run(ad).metrics()["cycle_cart_err_max"])
+    ct = sc.run("computed-torque").metrics()["cart_err_max_last"]
+    assert abs(ad.estimates()["payload"] - 2.5) < 0.05 * 2.5
+    assert cycles[-1] < 0.25 * cycles[0] and cycles[-1] < 0.25 * ct

@@ -59,6 +59,24 @@ def test_keys_follow_what_a_design_depends_on():
     assert (memo.DESIGNS.misses, memo.PREPARED.misses) == (3, 3)
 
 
+def test_a_design_is_not_shared_across_what_the_scenario_passes_it():
+    # the compute delay (the MPC's prediction, the observer's torque history) and the
+    # reference (the adaptive gains) are passed by the scenario, not written in the
+    # controller's options: a design built for one must not be reused for another
+    # (reference: the values the controllers hold)
+    dob = {"options": {"computed-torque": {"dob": True}}}
+    a = scenario(control=dob)._design("computed-torque")
+    b = scenario(control={**dob, "compute_delay": 2})._design("computed-torque")
+    assert (a.compute_delay, b.compute_delay) == (1, 2)
+    c = scenario()._design("mpc")
+    d = scenario(control={"compute_delay": 2})._design("mpc")
+    assert (c.delay, d.delay) == (1, 2)
+    e = scenario()._design("adaptive")
+    f = scenario(trajectory={"cycle_time": 0.8})._design("adaptive")
+    assert e is not f and not np.array_equal(e.gamma, f.gamma)
+    assert scenario()._design("adaptive") is e  # the same settings: reused
+
+
 def test_a_changed_robot_file_is_read_again(tmp_path):
     from importlib import resources
 

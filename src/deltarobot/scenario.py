@@ -386,10 +386,26 @@ class Scenario:
         if name not in CONTROLLERS:  # one's own: built every time (its reset is its own)
             return self.controller(name, model)
         c = self.settings["control"]
-        # a design depends on the model robot, the period and the options alone (cases
-        # that vary only the plant's robot share it)
-        key = settings_key(name, robot_key(model), c["ts"], c["options"].get(name, {}))
+        # a design depends on the model robot, the period, the options and what the
+        # scenario passes to the controller (compute delay, the reference) alone: cases
+        # that vary only the plant's robot share it
+        key = settings_key(name, robot_key(model), c["ts"], c["options"].get(name, {}),
+                           self._passed_keys(name))
         return DESIGNS.get(key, lambda: self.controller(name, model))
+
+    def _passed_keys(self, name: str) -> dict[str, Any]:
+        """The settings behind the options :meth:`controller` passes to `name` (JSON)."""
+        from . import control
+
+        names = control.option_names(name)
+        out: dict[str, Any] = {}
+        if "period" in names or "reference" in names:
+            out["trajectory"] = self.settings["trajectory"]
+            out["stamps"] = self.source_stamps()
+        for key in ("compute_delay", "delay"):
+            if key in names:
+                out[key] = self.settings["control"]["compute_delay"]
+        return out
 
     def run(self, controller: str | Controller, *, progress: Any = None,
             compiled: bool | None = None) -> SimResult:
@@ -454,6 +470,8 @@ class Scenario:
             from .control.ilc import cycle_options
 
             opts = {**cycle_options(self.prepared.trajectory), **opts}
+        if "reference" in names:  # a law that scales its gains along the motion
+            opts.setdefault("reference", self.prepared.trajectory)
         for key in ("compute_delay", "delay"):  # a law that models the loop's compute delay
             if key in names:
                 opts.setdefault(key, int(c["compute_delay"]))

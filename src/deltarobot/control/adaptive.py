@@ -40,9 +40,19 @@ the platform: bounds payload in [0, payload_max]), ``"viscous"`` (Fv1..3 in
 **Gains** by the rule of :func:`~.base.default_bandwidth`: both poles of the error
 dynamics at ``-wn`` at the workspace centre: ``Lambda = wn``, ``K_D = J wn`` (J the
 diagonal of M there), i.e. the PD of computed torque. Adaptation gains: ``Gamma_j =
-rate * mean(K_D) / y_j^2`` with y_j the size of column j (``g |J_z|`` at the centre for
-mp, 1 rad/s for Fv, 1 for Fc), so that an error in parameter j decays at about
-``rate`` (1/s) while its column is excited (quasi-static ``s ~ K_D^-1 Y_r phi~``).
+rate * mean(K_D) / y_j^2`` with y_j the size of column j of the regressor, so that an
+error in parameter j decays at about ``rate`` (1/s) while its column is excited
+(quasi-static ``s ~ K_D^-1 Y_r phi~``). With a ``reference`` (a scenario passes its
+trajectory) y_j is the column's RMS along it, ``y_j^2 = mean_t sum_i Y_ij^2``, and the
+default rate is ``wn / 2`` (50/s at 1 kHz); without one, y_j is a size at rest
+(``g |J_z|`` for mp, 1 rad/s for Fv, 1 for Fc) and the default rate 0.3/s. A fast
+motion excites the columns far beyond their size at rest: on the 0.40 s pick cycle of
+rl5-1450 the payload column's RMS is 29 against ``g |J_z|`` = 1.4, the speed
+columns' 2.3-4.2 rad/s. The quasi-static rate is only a scale: measured on the
+default scenario's cycle (reduced model, 0-3 kg carried, 0.9 kg assumed), gains
+scaled along the reference settle within one or two cycles at 50-100/s, and at
+200/s and above the estimates swing within a cycle and the error grows (bursting);
+hence the default's factor 4 below that.
 
 The compiled law (:func:`adaptive_kernel`, kind :data:`KIND_ADAPTIVE`) keeps phi_hat in
 its state vector; :class:`Adaptive` runs the same kernel from Python.
@@ -150,7 +160,8 @@ class Adaptive(Controller):
         What is estimated online (default all three; empty: a fixed-model
         passivity-based law).
     adaptation_rate : float, optional
-        1/s (default wn / 10): the decay rate the adaptation gains are scaled for.
+        1/s: the decay rate the adaptation gains are scaled for (default wn / 2
+        with a `reference`, 0.3 without; module docstring).
     gamma : (P,) array_like, optional
         The adaptation gains themselves (units of phi^2 / (N m rad/s s)), in the order
         of :func:`~deltarobot.regressor.parameter_names`; overrides adapt and
@@ -170,7 +181,7 @@ class Adaptive(Controller):
                  adapt: Sequence[str] = ADAPT_GROUPS, adaptation_rate: float | None = None,
                  gamma: Any = None, payload_max: float = 5.0,
                  viscous_max: float | None = None,
-                 coulomb_max: float | None = None) -> None:
+                 coulomb_max: float | None = None, reference: Any = None) -> None:
         super().__init__(robot, ts)
         self.wn = _positive(wn, "wn", "rad/s") if wn is not None else default_bandwidth(ts)
         j = nominal_inertia(robot)
@@ -184,8 +195,14 @@ class Adaptive(Controller):
             raise InputError(f"adapt = {adapt!r}; valid: a list of names from "
                              f"{', '.join(ADAPT_GROUPS)}")
         self.adapt = [a for a in ADAPT_GROUPS if a in adapt]
+        if reference is not None and not (hasattr(reference, "sample")
+                                          and hasattr(reference, "duration")):
+            raise InputError(f"reference = {reference!r}; valid: a trajectory (an object "
+                             "with sample() and duration), or None")
+        self._reference = reference
         self.adaptation_rate = (_positive(adaptation_rate, "adaptation_rate", "1/s")
-                                if adaptation_rate is not None else self.wn / 10)
+                                if adaptation_rate is not None
+                                else (0.5 * self.wn if reference is not None else 0.3))
         fr = robot.friction
         self.payload_max = _positive(payload_max, "payload_max", "kg", allow_zero=True)
         if self.payload_max < robot.masses.payload:
@@ -229,20 +246,41 @@ class Adaptive(Controller):
 
     def _default_gamma(self, idx: dict[str, int]) -> np.ndarray:
         """Gamma_j = rate mean(K_D) / y_j^2 (module docstring)."""
-        from .. import kinematics, workspace
-
-        theta_c = kinematics.inverse(self.robot, workspace.usable_cylinder(self.robot).centre)
-        jz = np.abs(kinematics.jacobian(self.robot, theta_c)[2]).mean()
         scale = self.adaptation_rate * float(np.mean(self.kd))
+        y2 = self.column_sizes() ** 2
         g = np.zeros(len(self.phi0))
-        if "payload" in self.adapt:
-            g[idx["mp"]] = scale / (self.robot.gravity * jz) ** 2
+        on = {"mp"} if "payload" in self.adapt else set()
         for k in (1, 2, 3):
             if "viscous" in self.adapt:
-                g[idx[f"Fv{k}"]] = scale / 1.0**2  # y = 1 rad/s
+                on.add(f"Fv{k}")
             if "coulomb" in self.adapt:
-                g[idx[f"Fc{k}"]] = scale  # y = 1
+                on.add(f"Fc{k}")
+        for name in on:
+            j = idx[name]
+            g[j] = scale / y2[j] if y2[j] > 0.0 else 0.0  # a column the motion never excites
         return g
+
+    def column_sizes(self) -> np.ndarray:
+        """The sizes y_j (P,) the adaptation gains are scaled by (module docstring):
+        along the `reference` if there is one, else at rest; units of torque / phi_j."""
+        from .. import kinematics, workspace
+        from ..regressor import regressor
+
+        ref = self._reference
+        if ref is not None:
+            from ..simulate import reference_samples
+
+            n = max(2, min(int(math.ceil(ref.duration / self.ts)) + 1, 20000))
+            q, qd, qdd, _ = reference_samples(ref, self.robot, n, self.ts, 0)
+            y = regressor(self.robot, q, qd, qdd)
+            return np.asarray(np.sqrt(np.mean(np.sum(y * y, axis=-2), axis=0)))
+        theta_c = kinematics.inverse(self.robot, workspace.usable_cylinder(self.robot).centre)
+        jz = np.abs(kinematics.jacobian(self.robot, theta_c)[2]).mean()
+        out = np.zeros(len(self.phi0))
+        for j, name in enumerate(self.parameter_names):
+            # g |J_z| for mp; y = 1 rad/s for Fv, 1 for Fc; the arm columns not adapted
+            out[j] = self.robot.gravity * jz if name == "mp" else 1.0
+        return out
 
     def reset(self, theta: np.ndarray | None = None) -> None:
         """Estimates back to the model's parameters."""
@@ -281,6 +319,7 @@ class Adaptive(Controller):
         out.pop("phi0", None)
         out.pop("parameter_names", None)
         out["gamma"] = dict(zip(self.parameter_names, self.gamma.tolist(), strict=True))
+        out["gains_scaled_along_reference"] = self._reference is not None
         out.pop("phi_min", None)
         out.pop("phi_max", None)
         return out
