@@ -10,12 +10,19 @@ case k is the same draw on both: once on the reduced-model plant
 (``plant.kind = "model"``) and once on the MuJoCo plant (``"mujoco"``). Prints, per
 plant and controller, the median, 95th percentile and maximum of ``cart_err_max``
 (mm; and of ``cart_err_max_last`` when the metrics have it), then per controller the
-ratio reduced / MuJoCo of each case's ``cart_err_max`` (median, min, max, and the
-largest |ratio - 1|), and writes everything as JSON (default
-``benchmarks/results/robustness.json``).
+ratio reduced / MuJoCo of each case's ``cart_err_max`` (median and the largest
+|ratio - 1|, overall and by encoder resolution), and writes everything as JSON (default
+``benchmarks/results/robustness.json``). The controllers are by default those of
+``examples/sweep_robustness_mujoco.toml`` (every built-in one).
+
+``--plants model,mujoco,mujoco-fine`` adds MuJoCo at half its physics step and the
+ratio MuJoCo / MuJoCo-fine of each case: how far the metric of a case is determined
+at all. With coarse encoders (12-14 bits) the most precise controllers' errors are
+set by the quantization, and a change far below any physical difference (MuJoCo's
+step halved) moves a case's cart_err_max by as much as the plants differ.
 
 Not part of the default ``benchmarks/run.py`` suite: the MuJoCo sweep of 40 samples x
-5 controllers x 3 cycles takes several minutes. ``run.py --only robustness`` runs it
+9 controllers x 3 cycles takes several minutes. ``run.py --only robustness`` runs it
 through :func:`run` (``--quick``: 4 samples, 1 cycle).
 """
 
@@ -41,7 +48,12 @@ from deltarobot.sweeps import load_sweep, read_cases, run_sweep  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 EXAMPLE = HERE.parents[0] / "examples" / "sweep_robustness.toml"
+#: The controllers by default: the MuJoCo variant's (every built-in one)
+EXAMPLE_MUJOCO = HERE.parents[0] / "examples" / "sweep_robustness_mujoco.toml"
 PLANTS = ("model", "mujoco")
+#: MuJoCo at half its physics step: how far MuJoCo agrees with itself case by case,
+#: the resolution against which the reduced model's agreement with it is judged
+FINE = "mujoco-fine"
 METRICS = ("cart_err_max", "cart_err_max_last")
 
 
@@ -49,9 +61,18 @@ def spec(plant: str, cases: int, cycles: int, controllers: list[str] | None = No
     """The robustness sweep on `plant` ("model" or "mujoco") with `cases` samples and
     `cycles` pick cycles (the example's seed and distributions)."""
     doc = tomllib.loads(EXAMPLE.read_text())
-    doc["base_overrides"]["plant"]["kind"] = plant
+    doc["base_overrides"]["plant"]["kind"] = "mujoco" if plant == FINE else plant
+    if plant == FINE:
+        from deltarobot.scenario import load_scenario
+
+        dt = doc["base_overrides"]["plant"].get("dt", load_scenario(doc["base"])["plant"]["dt"])
+        doc["base_overrides"]["plant"]["dt"] = dt / 2
     doc["base_overrides"]["trajectory"]["cycles"] = cycles
     doc["cases"] = cases
+    if not controllers:
+        mj = tomllib.loads(EXAMPLE_MUJOCO.read_text())
+        controllers = next(ax["values"] for ax in mj["axis"]
+                           if ax["key"] == "control.controllers")
     if controllers:
         for ax in doc["axis"]:
             if ax["key"] == "control.controllers":
@@ -94,22 +115,29 @@ def tables(rows: dict[str, list[dict[str, Any]]]) -> dict[str, Any]:
             if by:
                 per[key] = {c: _stats(np.array(v)) for c, v in by.items()}
         out["plants"][plant] = per
-    if all(p in rows for p in PLANTS):
-        mj = {r["case_id"]: r for r in rows["mujoco"]}
-        by_c: dict[str, list[dict[str, Any]]] = {}
-        for r in rows["model"]:
-            m = mj[r["case_id"]]
-            a, b = r["metrics"]["cart_err_max"], m["metrics"]["cart_err_max"]
-            by_c.setdefault(r["controller"], []).append(
-                {"case_id": r["case_id"], "settings": r["settings"], "model_mm": 1e3 * a,
-                 "mujoco_mm": 1e3 * b, "ratio": a / b})
-        for c, cs in by_c.items():
-            q = np.array([x["ratio"] for x in cs])
-            worst = max(cs, key=lambda x: abs(x["ratio"] - 1.0))
-            out["ratio"][c] = {"median": float(np.median(q)), "min": float(q.min()),
-                               "max": float(q.max()),
-                               "max_abs_dev": float(np.max(np.abs(q - 1.0))),
-                               "worst_case": worst, "cases": cs}
+    for a_name, b_name, label in (("model", "mujoco", "ratio"), ("mujoco", FINE, "ratio_fine")):
+        if a_name in rows and b_name in rows:
+            out[label] = _ratios(rows[a_name], rows[b_name])
+    return out
+
+
+def _ratios(rows_a: list[dict[str, Any]], rows_b: list[dict[str, Any]]) -> dict[str, Any]:
+    """Per controller, the per-case ratio a / b of cart_err_max."""
+    out: dict[str, Any] = {}
+    other = {r["case_id"]: r for r in rows_b}
+    by_c: dict[str, list[dict[str, Any]]] = {}
+    for r in rows_a:
+        m = other[r["case_id"]]
+        a, b = r["metrics"]["cart_err_max"], m["metrics"]["cart_err_max"]
+        by_c.setdefault(r["controller"], []).append(
+            {"case_id": r["case_id"], "settings": r["settings"], "a_mm": 1e3 * a,
+             "b_mm": 1e3 * b, "ratio": a / b})
+    for c, cs in by_c.items():
+        q = np.array([x["ratio"] for x in cs])
+        worst = max(cs, key=lambda x: abs(x["ratio"] - 1.0))
+        out[c] = {"median": float(np.median(q)), "min": float(q.min()),
+                  "max": float(q.max()), "max_abs_dev": float(np.max(np.abs(q - 1.0))),
+                  "worst_case": worst, "cases": cs}
     return out
 
 
@@ -120,15 +148,23 @@ def print_tables(t: dict[str, Any]) -> None:
             print(f"  {'controller':<18}{'median':>10}{'p95':>10}{'max':>10}")
             for c, s in by.items():
                 print(f"  {c:<18}{s['median']:>10.4g}{s['p95']:>10.4g}{s['max']:>10.4g}")
-    if t["ratio"]:
-        print("\nper-case cart_err_max ratio reduced model / MuJoCo")
-        print(f"  {'controller':<18}{'median':>8}{'min':>8}{'max':>8}{'max|r-1|':>10}  worst case")
-        for c, s in t["ratio"].items():
+    for label, title in (("ratio", "reduced model / MuJoCo"),
+                         ("ratio_fine", "MuJoCo / MuJoCo at half its step")):
+        if not t.get(label):
+            continue
+        print(f"\nper-case cart_err_max ratio {title}, by encoder bits: max |ratio - 1|")
+        bits = sorted({x["settings"]["sensors.encoder_bits"]
+                       for s in t[label].values() for x in s["cases"]})
+        print(f"  {'controller':<22}{'median':>8}{'max|r-1|':>10}"
+              + "".join(f"{b:>7}b" for b in bits) + "  worst case")
+        for c, s in t[label].items():
             w = s["worst_case"]
-            print(f"  {c:<18}{s['median']:>8.3f}{s['min']:>8.3f}{s['max']:>8.3f}"
-                  f"{s['max_abs_dev']:>10.3f}  #{w['case_id']} {w['model_mm']:.4g} / "
-                  f"{w['mujoco_mm']:.4g} mm")
-        dev = max(s["max_abs_dev"] for s in t["ratio"].values())
+            per = [max(abs(x["ratio"] - 1) for x in s["cases"]
+                       if x["settings"]["sensors.encoder_bits"] == b) for b in bits]
+            print(f"  {c:<22}{s['median']:>8.3f}{s['max_abs_dev']:>10.3f}"
+                  + "".join(f"{v:>8.3f}" for v in per)
+                  + f"  #{w['case_id']} {w['a_mm']:.4g} / {w['b_mm']:.4g} mm")
+        dev = max(s["max_abs_dev"] for s in t[label].values())
         print(f"  every controller: max |ratio - 1| = {dev:.3f}")
 
 
@@ -166,13 +202,15 @@ def main(argv: list[str] | None = None) -> int:
                     help="comma-separated controller names (default: the sweep's)")
     ap.add_argument("--jobs", type=int, default=1, help="worker processes (1)")
     ap.add_argument("--plants", default=",".join(PLANTS),
-                    help="comma-separated: model, mujoco (default both)")
+                    help=f"comma-separated: model, mujoco, {FINE} (MuJoCo at half its step; "
+                         "default model,mujoco)")
     ap.add_argument("--out", default=str(HERE / "results" / "robustness.json"))
     a = ap.parse_args(argv)
     ctrl = [c for c in a.controllers.split(",") if c] or None
     plants = tuple(p for p in a.plants.split(",") if p)
-    if not plants or any(p not in PLANTS for p in plants):
-        ap.error(f"--plants {a.plants!r}; valid: model, mujoco, or both")
+    if not plants or any(p not in (*PLANTS, FINE) for p in plants):
+        ap.error(f"--plants {a.plants!r}; valid: a list of model, mujoco, {FINE} (MuJoCo "
+                 "at half its step)")
     t = measure(a.cases, a.cycles, ctrl, a.jobs, plants)
     print_tables(t)
     out = Path(a.out)

@@ -2,8 +2,8 @@
 
     python benchmarks/run.py [--only NAME[,NAME]] [--out FILE] [--quick]
 
-The benchmarks in ``SLOW`` (the robustness sweep on both plants, minutes) run only when
-``--only`` names them.
+The benchmarks in ``SLOW`` (the robustness sweep on both plants, the identification from
+MuJoCo logs: minutes) run only when ``--only`` names them.
 
 A benchmark that raises is reported as FAILED in the table (its traceback on stderr) and
 the others still run; the exit status is then 1. Each ``benchmarks/bench_*.py`` module
@@ -32,7 +32,7 @@ from pathlib import Path  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 #: Benchmarks that take minutes: run only when --only names them.
-SLOW = {"robustness"}
+SLOW = {"robustness", "identify"}
 sys.path.insert(0, str(HERE))
 
 
