@@ -37,7 +37,6 @@ from typing import Any
 import numpy as np
 from numba import njit
 
-from . import kinematics
 from .control.base import CompiledLaw, Controller
 from .control.laws import CLASSICAL_KINDS, classical_law, law_kernel
 from .control.mpc.layout import copy_history, history_spans
@@ -51,6 +50,7 @@ from .robot import DeltaRobot
 from .sensors import Sensor, SensorModel, sensor_kernel
 from .simresult import SimResult
 from .trajectory.base import Trajectory
+from .trajectory.conversion import reference_samples
 
 __all__ = ["DIVERGENCE_RAD", "CommandDelay", "LoopLogs", "LoopStatus", "reference_samples",
            "simulate"]
@@ -76,32 +76,6 @@ _DONE = int(LoopStatus.DONE)
 _DIVERGED = int(LoopStatus.DIVERGED)
 _CONTROLLER_FAILED = int(LoopStatus.CONTROLLER_FAILED)
 _PLANT_FAILED = int(LoopStatus.PLANT_FAILED)
-
-
-def reference_samples(traj: Trajectory, robot: DeltaRobot, n: int, ts: float,
-                      preview: int) -> tuple[np.ndarray, ...]:
-    """Joint reference (q, qd, qdd) at the n + preview control instants, and the
-    Cartesian reference at the n instants; past the end the final point is held."""
-    from .trajectory.conversion import joint_derivatives
-
-    t = np.arange(n + preview) * ts
-    tc = np.minimum(t, traj.duration)
-    if traj.space == "cartesian":
-        cart = np.stack(traj.sample(tc))
-        p_all = cart[0]
-        # IK and the derivative maps at exactly the samples the loop uses (an unreachable
-        # sample raises naming the point and the time)
-        q, qd, qdd = joint_derivatives(robot, cart, tc, source="simulate")[:3]
-    else:
-        p_all = None
-        q, qd, qdd = traj.sample(tc)[:3]
-    past = t > traj.duration
-    qd[past] = 0.0
-    qdd[past] = 0.0
-    if p_all is None:
-        p_all = kinematics.forward(robot, q)
-    return (np.ascontiguousarray(q), np.ascontiguousarray(qd), np.ascontiguousarray(qdd),
-            np.ascontiguousarray(p_all[:n]))
 
 
 def _make_plant(plant: str | Plant, robot: DeltaRobot, dt: float | None,

@@ -268,13 +268,13 @@ class Adaptive(Controller):
 
         ref = self._reference
         if ref is not None:
-            from ..simulate import reference_samples
+            from ..trajectory.conversion import reference_samples
 
             # at the control period, or at 20000 instants spread over a longer reference
             n, dt = max(2, int(math.ceil(ref.duration / self.ts)) + 1), self.ts
             if n > 20000:
                 n, dt = 20000, ref.duration / 19999
-            q, qd, qdd, _ = reference_samples(ref, self.robot, n, dt, 0)
+            q, qd, qdd, _ = reference_samples(ref, self.robot, n, dt, 0, source="adaptive")
             y = regressor(self.robot, q, qd, qdd)
             return np.asarray(np.sqrt(np.mean(np.sum(y * y, axis=-2), axis=0)))
         theta_c = kinematics.inverse(self.robot, workspace.usable_cylinder(self.robot).centre)

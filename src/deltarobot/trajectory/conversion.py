@@ -36,7 +36,7 @@ from .base import Trajectory, TrajectoryError, raise_unreachable, register_joint
 from .cartesian import compose_one
 from .piecewise import pp_eval_one
 
-__all__ = ["JointFromCartesian", "joint_derivatives"]
+__all__ = ["JointFromCartesian", "joint_derivatives", "reference_samples"]
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -245,3 +245,28 @@ class JointFromCartesian(Trajectory):
 
 
 register_joint_view(JointFromCartesian)
+
+
+def reference_samples(traj: Trajectory, robot: DeltaRobot, n: int, ts: float,
+                      preview: int, *, source: str = "simulate") -> tuple[np.ndarray, ...]:
+    """Joint reference (q, qd, qdd) at the n + preview control instants t = k ts, and
+    the Cartesian reference at the n instants; past the end the final point is held.
+    `source` names the caller in the error of an unreachable sample."""
+    t = np.arange(n + preview) * ts
+    tc = np.minimum(t, traj.duration)
+    if traj.space == "cartesian":
+        cart = np.stack(traj.sample(tc))
+        p_all = cart[0]
+        # IK and the derivative maps at exactly the samples the loop uses (an unreachable
+        # sample raises naming the point and the time)
+        q, qd, qdd = joint_derivatives(robot, cart, tc, source=source)[:3]
+    else:
+        p_all = None
+        q, qd, qdd = traj.sample(tc)[:3]
+    past = t > traj.duration
+    qd[past] = 0.0
+    qdd[past] = 0.0
+    if p_all is None:
+        p_all = kinematics.forward(robot, q)
+    return (np.ascontiguousarray(q), np.ascontiguousarray(qd), np.ascontiguousarray(qdd),
+            np.ascontiguousarray(p_all[:n]))
