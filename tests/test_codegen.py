@@ -104,13 +104,7 @@ def test_compiles_warning_free_with_the_libm_subset(built, tmp_path, law):
     code = lib.code
     text = code.makefile.read_text()
     assert " ".join(FLAGS) in text
-    # compile again by hand with exactly the required flags, then list what it needs
-    obj = tmp_path / "x.o"
-    subprocess.run(["gcc", *FLAGS, "-c", str(code.source), "-o", str(obj)], check=True)
-    subprocess.run(["gcc", *FLAGS, "-c", str(code.harness), "-o", str(tmp_path / "h.o")],
-                   check=True)
-    undefined = set(subprocess.run(["nm", "-u", str(obj)], capture_output=True, text=True,
-                                   check=True).stdout.split()) - {"U"}
+    undefined = undefined_symbols(code, tmp_path)
     assert undefined <= ALLOWED_LIBM, undefined - ALLOWED_LIBM
     assert "sin" in undefined  # the listing is real: the kinematics call sin
     assert code.static_library.exists() and code.shared_library.exists()
@@ -375,6 +369,17 @@ def test_closed_loop_comparison_sees_a_different_controller(tmp_path):
 def test_readme_interrupt_example_compiles(built, tmp_path):
     lib = built("lab", "ct-pid")
     compile_readme_example(lib.code, tmp_path)
+
+
+def undefined_symbols(code, tmp_path) -> set[str]:
+    """Compile the generated source and harness again by hand with exactly FLAGS
+    (warnings are errors); the symbols the source's object needs from outside."""
+    obj = tmp_path / "x.o"
+    subprocess.run(["gcc", *FLAGS, "-c", str(code.source), "-o", str(obj)], check=True)
+    subprocess.run(["gcc", *FLAGS, "-c", str(code.harness), "-o", str(tmp_path / "h.o")],
+                   check=True)
+    return set(subprocess.run(["nm", "-u", str(obj)], capture_output=True, text=True,
+                              check=True).stdout.split()) - {"U"}
 
 
 def compile_readme_example(code, tmp_path) -> None:

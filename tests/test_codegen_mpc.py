@@ -28,6 +28,7 @@ import deltarobot as dr
 from deltarobot import control
 from deltarobot.codegen import generate
 from deltarobot.codegen.binding import CController, CLibrary, build
+from deltarobot.codegen.mpc_timing import Recording
 from deltarobot.control.base import Controller
 from deltarobot.control.mpc import layout as F
 from deltarobot.errors import ConfigError
@@ -36,7 +37,12 @@ from deltarobot.sensors import SensorModel
 from deltarobot.simulate import simulate
 from deltarobot.trajectory.pick_place import pick_and_place
 
-from .test_codegen import ALLOWED_LIBM, FLAGS, _toolchain, compile_readme_example
+from .test_codegen import (
+    ALLOWED_LIBM,
+    _toolchain,
+    compile_readme_example,
+    undefined_symbols,
+)
 
 #: what gcc may emit for loops that clear or copy arrays: GCC requires every
 #: environment, freestanding ones included, to provide these (GCC manual, "C Language")
@@ -71,38 +77,10 @@ def default_mpc(tmp_path_factory):
     return CLibrary(code), model
 
 
-class _Recorder(Controller):
-    """A controller's inputs and commands, recorded (runs in the Python loop)."""
-
-    def __init__(self, inner: Controller) -> None:
-        super().__init__(inner.robot, inner.ts)
-        self.inner = inner
-        self.preview = inner.preview
-        self.log: list[tuple[np.ndarray, ...]] = []
-        self.theta0: np.ndarray | None = None
-
-    def reset(self, theta: np.ndarray | None = None) -> None:
-        self.inner.reset(theta)
-        self.theta0 = None if theta is None else np.array(theta, dtype=np.float64)
-        self.log = []
-
-    def compute(self, theta: Any, thetadot: Any, q_ref: Any, qd_ref: Any,
-                qdd_ref: Any) -> np.ndarray:
-        out = self.inner.compute(theta, thetadot, q_ref, qd_ref, qdd_ref)
-        self.log.append(tuple(np.array(a, dtype=np.float64) for a in
-                              (theta, thetadot, q_ref, qd_ref, qdd_ref, out)))
-        return out
-
-
 def test_mpc_compiles_warning_free_with_the_libm_subset(default_mpc, tmp_path):
     lib, _ = default_mpc
     code = lib.code
-    obj = tmp_path / "x.o"
-    subprocess.run(["gcc", *FLAGS, "-c", str(code.source), "-o", str(obj)], check=True)
-    subprocess.run(["gcc", *FLAGS, "-c", str(code.harness), "-o", str(tmp_path / "h.o")],
-                   check=True)
-    undefined = set(subprocess.run(["nm", "-u", str(obj)], capture_output=True, text=True,
-                                   check=True).stdout.split()) - {"U"}
+    undefined = undefined_symbols(code, tmp_path)
     assert undefined <= ALLOWED_LIBM | COMPILER_SUPPORT, undefined - ALLOWED_LIBM
     assert "sqrt" in undefined  # the listing is real: the LDP solver calls sqrt
     src = code.source.read_text()
@@ -169,7 +147,7 @@ def test_mpc_replay_of_recorded_steps(default_mpc):
     # open loop: the C step on the measurements the Python MPC saw gives its commands
     lib, model = default_mpc
     plant, _ = _robots()
-    rec = _Recorder(control.make("mpc", model, 1e-3))
+    rec = Recording(control.make("mpc", model, 1e-3))
     traj = pick_and_place(model, cycle_time=0.4)
     simulate(plant, rec, traj, plant="model", seed=2, duration=0.3)
     th, td, q, qd, qdd, tau = (np.stack(x) for x in zip(*rec.log, strict=True))

@@ -19,30 +19,32 @@ from ..control.base import Controller
 from ..errors import DeltaError
 from .binding import CController, CLibrary
 
-__all__ = ["measure", "record"]
+__all__ = ["Recording", "measure", "record"]
 
 
-class _Recording(Controller):
-    """A controller whose inputs are recorded."""
+class Recording(Controller):
+    """A controller whose inputs and commands are recorded: ``log`` holds, per step,
+    (theta, thetadot, q_ref, qd_ref, qdd_ref, command); ``theta0`` the angles of the
+    last reset (rad; None before one)."""
 
     def __init__(self, inner: Controller) -> None:
         super().__init__(inner.robot, inner.ts)
         self.inner = inner
         self.preview = inner.preview
         self.log: list[tuple[np.ndarray, ...]] = []
-        self.theta0 = np.zeros(3)
+        self.theta0: np.ndarray | None = None
 
     def reset(self, theta: np.ndarray | None = None) -> None:
         self.inner.reset(theta)
-        if theta is not None:
-            self.theta0 = np.array(theta, dtype=np.float64)
+        self.theta0 = None if theta is None else np.array(theta, dtype=np.float64)
         self.log = []
 
     def compute(self, theta: Any, thetadot: Any, q_ref: Any, qd_ref: Any,
                 qdd_ref: Any) -> np.ndarray:
+        out = self.inner.compute(theta, thetadot, q_ref, qd_ref, qdd_ref)
         self.log.append(tuple(np.array(a, dtype=np.float64) for a in
-                              (theta, thetadot, q_ref, qd_ref, qdd_ref)))
-        return self.inner.compute(theta, thetadot, q_ref, qd_ref, qdd_ref)
+                              (theta, thetadot, q_ref, qd_ref, qdd_ref, out)))
+        return out
 
 
 def record(library: CLibrary, cycle_time: float = 0.4) -> dict[str, Any]:
@@ -66,10 +68,10 @@ def record(library: CLibrary, cycle_time: float = 0.4) -> dict[str, Any]:
         raise DeltaError("record: the library holds no MPC")
     robot = library.code.controller.robot
     ctrl = CController(library, record=True)
-    rec = _Recording(ctrl)
+    rec = Recording(ctrl)
     simulate(robot, rec, pick_and_place(robot, cycle_time=cycle_time), plant="model",
              sensors=SensorModel(), hold=0.05)
-    th, td, q, qd, qdd = (np.stack(x) for x in zip(*rec.log, strict=True))
+    th, td, q, qd, qdd, _ = (np.stack(x) for x in zip(*rec.log, strict=True))
     return {"theta0": rec.theta0, "theta": th, "thetadot": td, "q": q, "qd": qd, "qdd": qdd,
             "history": list(ctrl.history)}
 
