@@ -390,22 +390,32 @@ class Scenario:
         # scenario passes to the controller (compute delay, the reference) alone: cases
         # that vary only the plant's robot share it
         key = settings_key(name, robot_key(model), c["ts"], c["options"].get(name, {}),
-                           self._passed_keys(name))
+                           self._passed(name)[1])
         return DESIGNS.get(key, lambda: self.controller(name, model))
 
-    def _passed_keys(self, name: str) -> dict[str, Any]:
-        """The settings behind the options :meth:`controller` passes to `name` (JSON)."""
+    def _passed(self, name: str) -> tuple[dict[str, Any], dict[str, Any]]:
+        """The options this scenario passes to controller `name` (a controller's own
+        options in the file take precedence), and the settings they come from (JSON,
+        for the design's key)."""
         from . import control
 
         names = control.option_names(name)
-        out: dict[str, Any] = {}
+        opts: dict[str, Any] = {}
+        source: dict[str, Any] = {}
         if "period" in names or "reference" in names:
-            out["trajectory"] = self.settings["trajectory"]
-            out["stamps"] = self.source_stamps()
-        for key in ("compute_delay", "delay"):
+            traj = self.prepared.trajectory
+            source["trajectory"] = self.settings["trajectory"]
+            source["stamps"] = self.source_stamps()
+            if "period" in names:  # learning control: the reference's cycle
+                from .control.ilc import cycle_options
+
+                opts.update(cycle_options(traj))
+            if "reference" in names:  # a law that scales its gains along the motion
+                opts["reference"] = traj
+        for key in ("compute_delay", "delay"):  # a law that models the loop's compute delay
             if key in names:
-                out[key] = self.settings["control"]["compute_delay"]
-        return out
+                opts[key] = source[key] = int(self.settings["control"]["compute_delay"])
+        return opts, source
 
     def run(self, controller: str | Controller, *, progress: Any = None,
             compiled: bool | None = None) -> SimResult:
@@ -464,17 +474,7 @@ class Scenario:
 
         model = model if model is not None else self.model_robot()
         c = self.settings["control"]
-        opts = dict(c["options"].get(name, {}))
-        names = control.option_names(name)
-        if "period" in names:  # learning control: the reference's cycle
-            from .control.ilc import cycle_options
-
-            opts = {**cycle_options(self.prepared.trajectory), **opts}
-        if "reference" in names:  # a law that scales its gains along the motion
-            opts.setdefault("reference", self.prepared.trajectory)
-        for key in ("compute_delay", "delay"):  # a law that models the loop's compute delay
-            if key in names:
-                opts.setdefault(key, int(c["compute_delay"]))
+        opts = {**self._passed(name)[0], **c["options"].get(name, {})}
         try:
             return control.make(name, model, c["ts"], **opts)
         except (ValueError, TypeError) as exc:
