@@ -213,3 +213,26 @@ def test_after_ctrl_c_finalizer_errors_are_not_printed(monkeypatch):
     _HalfBuilt()  # nor later, up to the end of the process
     assert len(seen) == 1
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+class _SignalledInItsFinalizer:
+    """An object whose finalizer Ctrl-C interrupts (as llvmlite's in a numba compile)."""
+
+    def __del__(self):
+        signal.raise_signal(signal.SIGINT)  # handled at once: KeyboardInterrupt in __del__
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="SIGINT needs POSIX")
+def test_ctrl_c_that_lands_in_a_finalizer_still_stops_the_run():
+    # reference: Python's rule that an exception raised in __del__ is reported as
+    # unraisable and dropped; without a second delivery the loop below runs its 5 s
+    # and no KeyboardInterrupt comes (the likely way test_ctrl_c_is_130's compare once ran
+    # to its end in CI, its stderr empty: the lost interrupt was not printed)
+    start = time.monotonic()
+    with pytest.raises(KeyboardInterrupt):
+        with cli._quiet_after_interrupt():
+            _SignalledInItsFinalizer()
+            while time.monotonic() < start + 5:  # the work Ctrl-C asked to stop
+                sum(range(100))
+    assert time.monotonic() - start < 4
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler

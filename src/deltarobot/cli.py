@@ -18,6 +18,7 @@ Exit status:
 
 from __future__ import annotations
 
+import _thread
 import contextlib
 import json
 import math
@@ -42,6 +43,8 @@ EXIT_BAD_INPUT = 2
 EXIT_UNAVAILABLE = 3
 #: Exit status after Ctrl-C (128 + SIGINT, the shell's convention)
 EXIT_INTERRUPTED = 130
+#: Delay before an interrupt a finalizer swallowed is delivered again, s
+_REDELIVER_S = 0.01
 
 app = typer.Typer(
     name="deltarobot",
@@ -491,12 +494,20 @@ def _quiet_after_interrupt() -> Iterator[None]:
     """Ctrl-C raises ``KeyboardInterrupt`` as usual; once it has, the errors that
     finalizers of objects it left half built raise (``Exception ignored in ...``, e.g.
     llvmlite's when the signal lands in a numba compile) are not printed, then or at
-    exit: the user asked to stop and gets one line."""
+    exit: the user asked to stop and gets one line.
+
+    A ``KeyboardInterrupt`` raised while a finalizer runs is one Python cannot
+    propagate: it reports it as unraisable and goes on. Such an interrupt is delivered
+    again a moment later, in the code the finalizer interrupted, so Ctrl-C stops the run
+    wherever it lands (without this, a Ctrl-C that landed in one was lost and the run
+    went on to its end)."""
     if (threading.current_thread() is not threading.main_thread()
             or signal.getsignal(signal.SIGINT) is not signal.default_int_handler):
         yield  # not ours to change (a thread, or a caller with its own handler)
         return
     interrupted = False
+    inside = True
+    lock = threading.Lock()  # no delivery once the block is left
     previous = sys.unraisablehook
 
     def on_sigint(signum: int, frame: Any) -> None:
@@ -504,7 +515,17 @@ def _quiet_after_interrupt() -> Iterator[None]:
         interrupted = True
         raise KeyboardInterrupt
 
+    def deliver_again() -> None:
+        with lock:
+            if inside:
+                _thread.interrupt_main()  # runs on_sigint in the main thread, as a signal
+
     def on_unraisable(arg: Any) -> None:
+        if (inside and interrupted and arg.exc_type is not None
+                and issubclass(arg.exc_type, KeyboardInterrupt)):
+            # from a thread: raising here, in the finalizer, would be swallowed again
+            threading.Timer(_REDELIVER_S, deliver_again).start()
+            return
         if not interrupted:
             previous(arg)
 
@@ -513,6 +534,8 @@ def _quiet_after_interrupt() -> Iterator[None]:
     try:
         yield
     finally:
+        with lock:
+            inside = False
         signal.signal(signal.SIGINT, signal.default_int_handler)
         if not interrupted:  # after Ctrl-C the hook stays quiet to the end of the process
             sys.unraisablehook = previous
