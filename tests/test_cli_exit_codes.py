@@ -223,7 +223,9 @@ class _SignalledInItsFinalizer:
 
 
 @pytest.mark.skipif(sys.platform == "win32", reason="SIGINT needs POSIX")
-def test_ctrl_c_that_lands_in_a_finalizer_still_stops_the_run():
+def test_ctrl_c_that_lands_in_a_finalizer_still_stops_the_run(monkeypatch):
+    # after Ctrl-C the hook stays quiet to the end of the process: restored after the test
+    monkeypatch.setattr(sys, "unraisablehook", sys.unraisablehook)
     # reference: Python's rule that an exception raised in __del__ is reported as
     # unraisable and dropped; without a second delivery the loop below runs its 5 s
     # and no KeyboardInterrupt comes (the likely way test_ctrl_c_is_130's compare once ran
