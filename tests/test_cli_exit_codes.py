@@ -16,6 +16,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -238,3 +239,35 @@ def test_ctrl_c_that_lands_in_a_finalizer_still_stops_the_run(monkeypatch):
                 sum(range(100))
     assert time.monotonic() - start < 4
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+def _lose_an_interrupt_then_fail(args: Any = None, standalone_mode: bool = True) -> None:
+    """A command whose Ctrl-C lands in a finalizer, then fails on what it left half
+    built, at once (numba's "no compiled object yet" after one in llvmlite's callback)."""
+    _SignalledInItsFinalizer()
+    raise RuntimeError("no compiled object yet for <Library '_jac_one'>")
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="SIGINT needs POSIX")
+def test_an_error_after_ctrl_c_is_reported_as_the_interrupt(monkeypatch, capsys):
+    # reference: the exit-code convention of the module doc (130 and one line after
+    # Ctrl-C); without the rule the RuntimeError escapes main, a traceback and status 1
+    monkeypatch.setattr(sys, "unraisablehook", sys.unraisablehook)
+    monkeypatch.setattr(cli, "app", _lose_an_interrupt_then_fail)
+    assert cli.main([]) == cli.EXIT_INTERRUPTED
+    assert capsys.readouterr().err == "interrupted\n"
+    # the delivery of the lost interrupt, 10 ms later, is dropped: the command stopped
+    start = time.monotonic()
+    while time.monotonic() < start + 0.2:
+        sum(range(100))
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+def test_an_error_that_is_not_of_bad_input_still_raises(monkeypatch):
+    # without Ctrl-C, an unexpected error is a bug: its traceback is kept
+    def fail(args: Any = None, standalone_mode: bool = True) -> None:
+        raise RuntimeError("a bug")
+
+    monkeypatch.setattr(cli, "app", fail)
+    with pytest.raises(RuntimeError, match="a bug"):
+        cli.main([])

@@ -489,55 +489,65 @@ def _announce_first_compile() -> None:
     event.register("numba:compile", _Once())
 
 
+class _CtrlC:
+    """What Ctrl-C has done so far in this command (:func:`_quiet_after_interrupt`)."""
+
+    def __init__(self) -> None:
+        self.interrupted = False  # the SIGINT handler ran
+        self.handled = False  # the command took it and is stopping: no more deliveries
+
+
 @contextlib.contextmanager
-def _quiet_after_interrupt() -> Iterator[None]:
+def _quiet_after_interrupt() -> Iterator[_CtrlC]:
     """Ctrl-C raises ``KeyboardInterrupt`` as usual; once it has, the errors that
     finalizers of objects it left half built raise (``Exception ignored in ...``, e.g.
     llvmlite's when the signal lands in a numba compile) are not printed, then or at
     exit: the user asked to stop and gets one line.
 
-    A ``KeyboardInterrupt`` raised while a finalizer runs is one Python cannot
-    propagate: it reports it as unraisable and goes on. Such an interrupt is delivered
-    again a moment later, in the code the finalizer interrupted, so Ctrl-C stops the run
-    wherever it lands (without this, a Ctrl-C that landed in one was lost and the run
-    went on to its end)."""
+    A ``KeyboardInterrupt`` raised while a finalizer or a callback from C runs is one
+    Python cannot propagate: it reports it as unraisable and goes on. Such an interrupt
+    is delivered again a moment later, in the code the finalizer interrupted, so Ctrl-C
+    stops the run wherever it lands (without this, a Ctrl-C that landed in one was lost
+    and the run went on to its end). Nothing is delivered once the command has taken
+    the interrupt (``handled``) or the block is left."""
+    ctrl_c = _CtrlC()
     if (threading.current_thread() is not threading.main_thread()
             or signal.getsignal(signal.SIGINT) is not signal.default_int_handler):
-        yield  # not ours to change (a thread, or a caller with its own handler)
+        yield ctrl_c  # not ours to change (a thread, or a caller with its own handler)
         return
-    interrupted = False
     inside = True
     lock = threading.Lock()  # no delivery once the block is left
     previous = sys.unraisablehook
 
     def on_sigint(signum: int, frame: Any) -> None:
-        nonlocal interrupted
-        interrupted = True
+        if ctrl_c.handled:
+            return  # a delivery that raced the command's stop: it is stopping already
+        ctrl_c.interrupted = True
         raise KeyboardInterrupt
 
     def deliver_again() -> None:
         with lock:
-            if inside:
+            if inside and not ctrl_c.handled:
                 _thread.interrupt_main()  # runs on_sigint in the main thread, as a signal
 
     def on_unraisable(arg: Any) -> None:
-        if (inside and interrupted and arg.exc_type is not None
+        if (inside and ctrl_c.interrupted and arg.exc_type is not None
                 and issubclass(arg.exc_type, KeyboardInterrupt)):
             # from a thread: raising here, in the finalizer, would be swallowed again
             threading.Timer(_REDELIVER_S, deliver_again).start()
             return
-        if not interrupted:
+        if not ctrl_c.interrupted:
             previous(arg)
 
     signal.signal(signal.SIGINT, on_sigint)
     sys.unraisablehook = on_unraisable
     try:
-        yield
+        yield ctrl_c
     finally:
         with lock:
             inside = False
         signal.signal(signal.SIGINT, signal.default_int_handler)
-        if not interrupted:  # after Ctrl-C the hook stays quiet to the end of the process
+        if not ctrl_c.interrupted:  # after Ctrl-C the hook stays quiet to the end
             sys.unraisablehook = previous
 
 
@@ -546,11 +556,16 @@ def main(argv: list[str] | None = None) -> int:
 
     Bad input prints one line on stderr and returns 2.
     """
-    with _quiet_after_interrupt():
-        return _run(argv)
+    with _quiet_after_interrupt() as ctrl_c:
+        try:
+            return _run(argv, ctrl_c)
+        except KeyboardInterrupt:  # delivered again just as _run was taking the first
+            ctrl_c.handled = True
+            typer.echo("interrupted", err=True)
+            return EXIT_INTERRUPTED
 
 
-def _run(argv: list[str] | None) -> int:
+def _run(argv: list[str] | None, ctrl_c: _CtrlC | None = None) -> int:
     try:
         _announce_first_compile()
         status = app(args=argv, standalone_mode=False)
@@ -558,23 +573,37 @@ def _run(argv: list[str] | None) -> int:
         return int(exc.exit_code)
     except (typer.Abort, KeyboardInterrupt):  # click < 8.2 and vendored click differ here
         status = EXIT_INTERRUPTED
-    except DeltaError as exc:
-        typer.echo(f"error: {exc}", err=True)
-        return EXIT_BAD_INPUT
-    except _CLICK_ERROR as exc:  # usage errors: unknown command or option, bad value
-        msg = exc.format_message()  # type: ignore[attr-defined]
-        if msg.strip():  # empty after the help of a bare command group, already shown
-            typer.echo(f"error: {msg}", err=True)
-        return int(exc.exit_code)  # type: ignore[attr-defined]
-    except (ValueError, OSError) as exc:
-        typer.echo(f"error: {exc}", err=True)
-        return EXIT_BAD_INPUT
+    except Exception as exc:
+        if ctrl_c is None or not ctrl_c.interrupted:
+            return _error_status(exc)
+        # an error of something the interrupt left half built (e.g. numba's "no compiled
+        # object yet" when it lands in llvmlite's callback): the user asked to stop
+        status = EXIT_INTERRUPTED
     # without standalone mode, click returns the exit status of a typer.Exit raised in a
     # command (and a command's own return value, None for all of ours); typer's vendored
     # click turns Ctrl-C into status 130 silently
     if status == EXIT_INTERRUPTED:
+        if ctrl_c is not None:
+            ctrl_c.handled = True
         typer.echo("interrupted", err=True)
     return status if isinstance(status, int) else 0
+
+
+def _error_status(exc: Exception) -> int:
+    """Print the one line of an error a command raised and return the exit status; an
+    error that is not one of bad input is raised again (a bug: its traceback helps)."""
+    if isinstance(exc, DeltaError):
+        typer.echo(f"error: {exc}", err=True)
+        return EXIT_BAD_INPUT
+    if isinstance(exc, _CLICK_ERROR):  # usage errors: unknown command or option, bad value
+        msg = exc.format_message()  # type: ignore[attr-defined]
+        if msg.strip():  # empty after the help of a bare command group, already shown
+            typer.echo(f"error: {msg}", err=True)
+        return int(exc.exit_code)  # type: ignore[attr-defined]
+    if isinstance(exc, ValueError | OSError):
+        typer.echo(f"error: {exc}", err=True)
+        return EXIT_BAD_INPUT
+    raise exc
 
 
 if __name__ == "__main__":  # pragma: no cover
