@@ -154,6 +154,13 @@ def test_view_without_display_is_3(tmp_path):
 
 
 @pytest.mark.skipif(sys.platform == "win32", reason="SIGINT to a child needs POSIX")
+def _sigint_at_default() -> None:
+    """In the child before it starts: SIGINT as a terminal's foreground command has it
+    (a shell's background job, e.g. this suite run with ``&``, passes it on ignored, and
+    the CLI then rightly leaves it ignored)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def test_ctrl_c_is_130(tmp_path):
     # 200 s of the MuJoCo plant: far more work than the test waits, so the signal lands
     # mid-run however slow the machine (the test ends it, it never runs to the end)
@@ -162,7 +169,7 @@ def test_ctrl_c_is_130(tmp_path):
     proc = subprocess.Popen([sys.executable, "-m", "deltarobot", "compare", str(sc),
                              "--no-report", "--out", str(out)], cwd=tmp_path, env=_env(),
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            stdin=subprocess.DEVNULL)
+                            stdin=subprocess.DEVNULL, preexec_fn=_sigint_at_default)
     try:
         deadline = time.monotonic() + 300
         while not out.exists() and proc.poll() is None and time.monotonic() < deadline:
@@ -193,6 +200,15 @@ def test_first_run_says_kernels_compile(tmp_path):
     assert "compiling kernels" not in again.stderr
 
 
+@pytest.fixture
+def python_sigint():
+    """SIGINT at Python's own handler in this process, as in a terminal's foreground (a
+    shell's background job inherits it ignored, and then the CLI leaves it alone)."""
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, before)
+
+
 class _HalfBuilt:
     """An object whose finalizer fails, as one an interrupt left half built."""
 
@@ -201,7 +217,7 @@ class _HalfBuilt:
 
 
 @pytest.mark.skipif(sys.platform == "win32", reason="SIGINT needs POSIX")
-def test_after_ctrl_c_finalizer_errors_are_not_printed(monkeypatch):
+def test_after_ctrl_c_finalizer_errors_are_not_printed(monkeypatch, python_sigint):
     # reference: a hook that records every unraisable error Python reports
     seen: list[str] = []
     monkeypatch.setattr(sys, "unraisablehook", lambda u: seen.append(str(u.exc_value)))
@@ -224,7 +240,7 @@ class _SignalledInItsFinalizer:
 
 
 @pytest.mark.skipif(sys.platform == "win32", reason="SIGINT needs POSIX")
-def test_ctrl_c_that_lands_in_a_finalizer_still_stops_the_run(monkeypatch):
+def test_ctrl_c_that_lands_in_a_finalizer_still_stops_the_run(monkeypatch, python_sigint):
     # after Ctrl-C the hook stays quiet to the end of the process: restored after the test
     monkeypatch.setattr(sys, "unraisablehook", sys.unraisablehook)
     # reference: Python's rule that an exception raised in __del__ is reported as
@@ -249,7 +265,8 @@ def _lose_an_interrupt_then_fail(args: Any = None, standalone_mode: bool = True)
 
 
 @pytest.mark.skipif(sys.platform == "win32", reason="SIGINT needs POSIX")
-def test_an_error_after_ctrl_c_is_reported_as_the_interrupt(monkeypatch, capsys):
+def test_an_error_after_ctrl_c_is_reported_as_the_interrupt(monkeypatch, capsys,
+                                                             python_sigint):
     # reference: the exit-code convention of the module doc (130 and one line after
     # Ctrl-C); without the rule the RuntimeError escapes main, a traceback and status 1
     monkeypatch.setattr(sys, "unraisablehook", sys.unraisablehook)
