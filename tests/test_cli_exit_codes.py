@@ -153,7 +153,6 @@ def test_view_without_display_is_3(tmp_path):
     assert "no display" in r.stderr
 
 
-@pytest.mark.skipif(sys.platform == "win32", reason="SIGINT to a child needs POSIX")
 def _sigint_at_default() -> None:
     """In the child before it starts: SIGINT as a terminal's foreground command has it
     (a shell's background job, e.g. this suite run with ``&``, passes it on ignored, and
@@ -161,6 +160,7 @@ def _sigint_at_default() -> None:
     signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
+@pytest.mark.skipif(sys.platform == "win32", reason="SIGINT to a child needs POSIX")
 def test_ctrl_c_is_130(tmp_path):
     # 200 s of the MuJoCo plant: far more work than the test waits, so the signal lands
     # mid-run however slow the machine (the test ends it, it never runs to the end)
