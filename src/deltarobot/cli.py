@@ -558,14 +558,18 @@ def main(argv: list[str] | None = None) -> int:
     """
     with _quiet_after_interrupt() as ctrl_c:
         try:
-            return _run(argv, ctrl_c)
+            status = _run(argv, ctrl_c)
         except KeyboardInterrupt:  # delivered again just as _run was taking the first
             ctrl_c.handled = True
+            status = EXIT_INTERRUPTED
+        if ctrl_c.handled:  # (a command that stops on Ctrl-C itself says so itself)
             typer.echo("interrupted", err=True)
-            return EXIT_INTERRUPTED
+        return status
 
 
-def _run(argv: list[str] | None, ctrl_c: _CtrlC | None = None) -> int:
+def _run(argv: list[str] | None, ctrl_c: _CtrlC) -> int:
+    """The app's exit status; after Ctrl-C, EXIT_INTERRUPTED with the interrupt marked
+    ``handled`` (main prints the line)."""
     try:
         _announce_first_compile()
         status = app(args=argv, standalone_mode=False)
@@ -574,7 +578,7 @@ def _run(argv: list[str] | None, ctrl_c: _CtrlC | None = None) -> int:
     except (typer.Abort, KeyboardInterrupt):  # click < 8.2 and vendored click differ here
         status = EXIT_INTERRUPTED
     except Exception as exc:
-        if ctrl_c is None or not ctrl_c.interrupted:
+        if not ctrl_c.interrupted:
             return _error_status(exc)
         # an error of something the interrupt left half built (e.g. numba's "no compiled
         # object yet" when it lands in llvmlite's callback): the user asked to stop
@@ -583,9 +587,7 @@ def _run(argv: list[str] | None, ctrl_c: _CtrlC | None = None) -> int:
     # command (and a command's own return value, None for all of ours); typer's vendored
     # click turns Ctrl-C into status 130 silently
     if status == EXIT_INTERRUPTED:
-        if ctrl_c is not None:
-            ctrl_c.handled = True
-        typer.echo("interrupted", err=True)
+        ctrl_c.handled = True
     return status if isinstance(status, int) else 0
 
 
